@@ -193,7 +193,12 @@ def test_ctrl_c_stops_a_realtime_replay_cleanly(sim: dict[str, Path], tmp_path: 
     from conftest import REPO
 
     out = tmp_path / "o"
-    code = "import sys; from bench.cli import main; sys.exit(main(sys.argv[1:]))"
+    # Ctrl-C as a terminal delivers it: a test run started in the background (`pytest &` in a
+    # script) inherits SIGINT ignored, which Python and so the child would respect.
+    code = (
+        "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        "from bench.cli import main; sys.exit(main(sys.argv[1:]))"
+    )
     proc = subprocess.Popen(
         [sys.executable, "-c", code, "replay", str(sim["csv"]), "--realtime", "--out", str(out)],
         cwd=REPO,
@@ -201,9 +206,14 @@ def test_ctrl_c_stops_a_realtime_replay_cleanly(sim: dict[str, Path], tmp_path: 
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(6.0)  # loaded and pacing (the 90 s log would take 90 s)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=30)
+    try:
+        time.sleep(6.0)  # loaded and pacing (the 90 s log would take 90 s)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:  # never leave it running into the next test
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert not out.exists()

@@ -227,18 +227,29 @@ def test_ctrl_c_then_resume_reaches_the_same_calibration(
     files: dict[str, Path], tuned: Path
 ) -> None:
     out = files["dir"] / "tune-interrupted"
-    cmd = [sys.executable, "-m", "bench.tuning_cli", *_tune_argv(files, out)]
+    # Ctrl-C as a terminal delivers it, even when this test run was started in the background
+    # with SIGINT ignored (which the child would inherit and respect).
+    code = (
+        "import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        "runpy.run_module('bench.tuning_cli', run_name='__main__', alter_sys=True)"
+    )
+    cmd = [sys.executable, "-c", code, *_tune_argv(files, out)]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)  # fmt: skip
     ckpt = out / "checkpoint.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        if ckpt.exists() and len(ckpt.read_text().splitlines()) >= 6:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, "the run finished before it could be interrupted"
-    os.kill(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if ckpt.exists() and len(ckpt.read_text().splitlines()) >= 6:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the run finished before it could be interrupted"
+        os.kill(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:  # never leave it running into the next test
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 130, err
     assert "--resume" in err and not (out / "tuned.toml").exists()
     done = len(ckpt.read_text().splitlines())
