@@ -176,11 +176,16 @@ def _check_writable(log: RunLog, path: Path) -> None:
                 )
 
 
-def _csv_column(ch: Channel) -> list[str]:
-    """The text of one column: repr for floats, decimal integers otherwise."""
-    if ch.kind != "float":
-        return list(map(str, np.asarray(ch.values).astype(np.int64).tolist()))
-    values = np.ascontiguousarray(ch.values, dtype=np.float64)
+# Rows formatted and written per block: the text of a whole log would take about ten times the
+# memory of its arrays (about 1 GB for Manhattan with its baseline); a block keeps it to a few MB.
+_CSV_BLOCK_ROWS = 4096
+
+
+def _csv_texts(kind: str, values: np.ndarray) -> list[str]:
+    """The text of one column (or a block of it): repr for floats, decimal integers otherwise."""
+    if kind != "float":
+        return list(map(str, np.asarray(values).astype(np.int64).tolist()))
+    values = np.ascontiguousarray(values, dtype=np.float64)
     # repr dominates the cost of writing; many channels hold few distinct values (commands,
     # flags, held signals), so format each distinct bit pattern once (bit patterns, not values:
     # -0.0 and NaN payloads stay as they are).
@@ -204,11 +209,16 @@ def _write_csv(log: RunLog, f: IO[str]) -> None:
     w.writerow(["#unit", "", *(ch.unit for ch in channels)])
     w.writerow(["#kind", "int", *(ch.kind for ch in channels)])
     w.writerow(["tick", *(ch.qualified_name for ch in channels)])
-    ticks = list(map(str, np.asarray(log.tick).astype(np.int64).tolist()))
-    columns = [ticks, *(_csv_column(ch) for ch in channels)]
-    # Fields never need quoting (numbers only).
-    f.write("\n".join(map(",".join, zip(*columns, strict=True))))
-    if ticks:
+    ticks = np.asarray(log.tick)
+    values = [np.asarray(ch.values) for ch in channels]
+    for start in range(0, ticks.shape[0], _CSV_BLOCK_ROWS):
+        stop = start + _CSV_BLOCK_ROWS
+        columns = [
+            _csv_texts("int", ticks[start:stop]),
+            *(_csv_texts(ch.kind, v[start:stop]) for ch, v in zip(channels, values, strict=True)),
+        ]
+        # Fields never need quoting (numbers only).
+        f.write("\n".join(map(",".join, zip(*columns, strict=True))))
         f.write("\n")
 
 

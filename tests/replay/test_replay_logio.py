@@ -192,3 +192,23 @@ def test_few_distinct_values_keep_their_bits(tmp_path: Path, fmt: str) -> None:
     logio.write_log(log, path, fmt)  # type: ignore[arg-type]
     back = logio.read_log(path)["command.x"]
     assert np.array_equal(back.view(np.uint64), values.view(np.uint64))
+
+
+def test_csv_written_in_blocks_is_the_same_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The CSV writer formats rows per block (memory); block edges must not show in the file."""
+    rng = np.random.default_rng(3)
+    n = 53
+    log = RunLog(dt_s=0.01, tick=np.arange(n, dtype=np.int64))
+    log.add(Channel("truth", "x_pa", "Pa", rng.normal(size=n)))
+    log.add(Channel("command", "few", "1", np.where(np.arange(n) % 9 == 0, -0.0, 0.25)))
+    log.add(Channel("sensor", "gear", "1", np.arange(n) % 6, kind="int"))
+    whole = tmp_path / "whole.csv"
+    logio.write_log(log, whole, "csv")
+    for rows in (1, 7, n, n + 1):
+        monkeypatch.setattr(logio, "_CSV_BLOCK_ROWS", rows)
+        part = tmp_path / f"blocks-{rows}.csv"
+        logio.write_log(log, part, "csv")
+        assert part.read_bytes() == whole.read_bytes(), rows
+    assert_same(log, logio.read_log(whole))
