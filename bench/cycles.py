@@ -453,6 +453,16 @@ BUILTIN_CYCLES = {
 DEFAULT_CYCLE = "cbd"
 
 
+def reference_cycles(folder: Path) -> list[tuple[str, Cycle]]:
+    """The built-in default cycle, then every ``*.csv`` in ``folder`` by name (none if the folder
+    is absent), labelled for tables: ``cbd (built-in)``, ``manhattan.csv``, ..."""
+    items = [(f"{DEFAULT_CYCLE} (built-in)", BUILTIN_CYCLES[DEFAULT_CYCLE][0]())]
+    if folder.is_dir():
+        for path in sorted(folder.glob("*.csv")):
+            items.append((path.name, load_cycle_csv(path, warn=False)))
+    return items
+
+
 def resolve_cycle(name_or_path: str, columns: ColumnMap | None = None, warn: bool = True) -> Cycle:
     """A built-in cycle by name, or a CSV file by path (anything with a suffix or a separator)."""
     key = name_or_path.strip().lower()

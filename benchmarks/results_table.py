@@ -78,11 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as exc:
             ap.error(f"--readme {args.readme}: {exc}")
 
-    items: list[tuple[str, cycles.Cycle]] = [("cbd (built-in)", cycles.cbd_cycle())]
-    if SHARED_CYCLES.is_dir():
-        for path in sorted(SHARED_CYCLES.glob("*.csv")):
-            items.append((path.name, cycles.load_cycle_csv(path, warn=False)))
-    else:
+    items = cycles.reference_cycles(SHARED_CYCLES)
+    if not SHARED_CYCLES.is_dir():
         print(f"note: {SHARED_CYCLES} absent; only the built-in cycle", file=sys.stderr)
 
     rows = []

@@ -184,3 +184,15 @@ def test_cbd_matches_shared_reference() -> None:
         dist = float(np.sum(0.5 * (v[i - 1 : j] + v[i : j + 1]) * np.diff(t[i - 1 : j + 1])))
         assert dist == pytest.approx(1609.344 / 7, rel=0.01)
     assert worst <= 3.2
+
+
+def test_reference_cycles_are_the_builtin_then_each_csv_by_name(tmp_path: Path) -> None:
+    assert [label for label, _ in cyc.reference_cycles(tmp_path / "absent")] == [
+        "cbd (built-in)"
+    ]
+    for name in ("b.csv", "a.csv"):
+        (tmp_path / name).write_text("time_s,speed_kmh\n0,0\n10,20\n20,0\n", encoding="utf-8")
+    (tmp_path / "notes.txt").write_text("not a cycle\n", encoding="utf-8")
+    items = cyc.reference_cycles(tmp_path)
+    assert [label for label, _ in items] == ["cbd (built-in)", "a.csv", "b.csv"]
+    assert items[1][1].speed_mps.max() == pytest.approx(20 / 3.6)
