@@ -350,6 +350,17 @@ def simulate(
             driver_params,
         )
     summary = build_summary(setup, hybrid, base)
+    # What the plant would let any controller recover from this run's braking (a few tenths of
+    # a second; kept out of build_summary, which every tuning evaluation calls).
+    from bench.regen_ceiling import regen_ceilings
+
+    m = hybrid.metrics
+    ceiling = regen_ceilings(
+        hybrid.loop.log, setup.params, m.braking_energy_wheel_mj, m.regen_recovery_pct
+    )
+    baseline_metrics = summary.pop("baseline")  # the details first, the baseline's last
+    summary["regen_ceiling"] = ceiling.as_dict()
+    summary["baseline"] = baseline_metrics
     return SimulationResult(setup, hybrid, base, summary)
 
 
@@ -495,6 +506,13 @@ def results_table(summary: dict[str, Any]) -> str:
                 f"{k} at {v:.2f} s" for k, v in sorted(faults.items(), key=lambda kv: kv[1])
             )
             lines.append(f"{label} run latched faults: {first}")
+    ceiling = summary.get("regen_ceiling")
+    if ceiling:
+        lines.append(
+            f"regen recovery the plant allows for this braking: {ceiling['run_gear_pct']:.1f} % "
+            f"in the run's gears, {ceiling['per_event_pct']:.1f} % with the best plan per "
+            "braking event (hindsight; bench.regen_ceiling)"
+        )
     if summary["fuel_saving_pct"] is not None:
         lines.append(
             f"fuel saving (corrected hybrid vs baseline): {summary['fuel_saving_pct']:.1f} %"

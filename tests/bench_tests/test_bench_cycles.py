@@ -187,9 +187,7 @@ def test_cbd_matches_shared_reference() -> None:
 
 
 def test_reference_cycles_are_the_builtin_then_each_csv_by_name(tmp_path: Path) -> None:
-    assert [label for label, _ in cyc.reference_cycles(tmp_path / "absent")] == [
-        "cbd (built-in)"
-    ]
+    assert [label for label, _ in cyc.reference_cycles(tmp_path / "absent")] == ["cbd (built-in)"]
     for name in ("b.csv", "a.csv"):
         (tmp_path / name).write_text("time_s,speed_kmh\n0,0\n10,20\n20,0\n", encoding="utf-8")
     (tmp_path / "notes.txt").write_text("not a cycle\n", encoding="utf-8")

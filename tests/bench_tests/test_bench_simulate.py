@@ -83,6 +83,11 @@ def test_cli_end_to_end_and_byte_identical_repeat(
     assert summary["energy_closure_residual_pct"] <= 0.5
     assert summary["realtime_factor"] > 0
     assert summary["baseline"]["fuel_l_per_100km"] == summary["baseline_fuel_l_per_100km"]
+    ceiling = summary["regen_ceiling"]  # what the plant allows bounds what the run recovered
+    assert ceiling["simulated_pct"] == summary["regen_recovery_pct"]
+    assert summary["regen_recovery_pct"] <= ceiling["per_tick_pct"] < 100.0
+    assert ceiling["per_event_pct"] <= ceiling["per_tick_pct"]
+    assert "the plant allows" in (a / "results.txt").read_text(encoding="utf-8")
 
     for name in FIGURE_FILES:
         data = (a / "figures" / name).read_bytes()
