@@ -11,7 +11,14 @@ import pytest
 
 from bench import cycles
 from bench import simulate as sim
-from bench.regen_ceiling import RegenCeilings, pumping_power_w, regen_ceilings, room_j
+from bench.metrics import braking_power_w
+from bench.regen_ceiling import (
+    RegenCeilings,
+    _power_tables,
+    pumping_power_w,
+    regen_ceilings,
+    room_j,
+)
 from plant.params import VehicleParams, load_vehicle
 from plant.pump_motor import PumpMotorConst, displacement_limit, torque_and_flow
 
@@ -68,6 +75,17 @@ def _short_cbd_run() -> sim.RunOutcome:
     return sim.run_one(setup, setup.calibration, "hybrid", "baseline")
 
 
+@cache
+def _gentle_stop_run() -> sim.RunOutcome:
+    """Launch to 35 km/h, cruise, and a 0.65 m/s^2 stop: braking the P/M takes whole."""
+    t = np.array([0.0, 7.0, 22.0, 40.0, 55.0, 62.0])
+    v = np.array([0.0, 0.0, 35.0, 35.0, 0.0, 0.0]) / 3.6
+    setup = sim.prepare(
+        cycles.cycle_from_arrays("stop", t, v), calibration="baseline", baseline=False
+    )
+    return sim.run_one(setup, setup.calibration, "hybrid", "baseline")
+
+
 def _ceilings(params: VehicleParams = PARAMS) -> RegenCeilings:
     run = _short_cbd_run()
     m = run.metrics
@@ -102,3 +120,32 @@ def test_accumulator_room_shrinks_with_pressure_and_grows_with_slower_filling() 
     rooms = [room_j(PARAMS, p, 300.0, 10.0) for p in (150e5, 200e5, 250e5, 300e5)]
     assert all(a > b > 0.0 for a, b in itertools.pairwise(rooms))
     assert room_j(PARAMS, 200e5, 300.0, 60.0) > room_j(PARAMS, 200e5, 300.0, 1.0)
+
+
+def test_where_the_run_brakes_as_the_locked_configuration_assumes_both_agree() -> None:
+    """On high-tier ticks with no friction braking, the P/M neither saturated nor moving fast,
+    the ceiling's C1-locked power in the run's gear is what the plant's accumulator received:
+    the same physics (driveline, coupler inertia, drag, auxiliaries, P/M losses) both ways."""
+    run = _gentle_stop_run()
+    log = run.loop.log
+    braking = braking_power_w(log) > 0.0
+    braking |= log["truth.friction_brake_torque_nm"] > 0.0
+    braking[-1] = False
+    ticks = np.flatnonzero(braking)
+    locked, _, _ = _power_tables(log, PARAMS, ticks)
+    high = [k for k, n in log.channels["diag.mode"].value_names.items() if n == "BRAKING_HIGH"]
+    x = log["truth.pm_displacement_fraction"]
+    dxdt = np.gradient(x, log.dt_s)[ticks]
+    gear = log["sensor.gear"].astype(np.int64)[ticks]
+    sel = (
+        np.isin(log["diag.mode"].astype(np.int64)[ticks], high)
+        & (log["truth.friction_brake_torque_nm"][ticks] <= 0.0)
+        & (gear > 0)
+        & (np.abs(x[ticks]) > 0.1)
+        & (np.abs(x[ticks]) < 0.95)
+        & (np.abs(dxdt) < 0.2)
+    )
+    assert sel.sum() >= 100
+    ceiling_w = locked[np.flatnonzero(sel), gear[sel] - 1]
+    plant_w = log["truth.accumulator_power_in_w"][ticks][sel]
+    assert ceiling_w.sum() == pytest.approx(plant_w.sum(), rel=0.02)
