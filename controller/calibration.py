@@ -434,6 +434,14 @@ class Braking(_Section):
         0, 2000, "N m", "Low/middle tiers need a sun reaction worth at least this ring torque"
     )
     min_dwell_s: float = F(0, 5, "s", "Least time in a braking tier before changing tier")
+    high_tier_while_c1_locked: bool = Field(
+        False,
+        description=(
+            "Braking that begins with C1 locked (engine or hydraulic drive) takes the high tier "
+            "whatever z, and the high tier never hands over to the C1-open tiers: no C1 release "
+            "and resynchronisation at brake onset. Off: the tiers follow z (PHYSICS.md 9)"
+        ),
+    )
 
     @model_validator(mode="after")
     def _check(self) -> Self:

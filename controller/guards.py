@@ -192,8 +192,14 @@ def z_reaches_z1(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     return _z(f, c) >= c.z1
 
 
-def z_reaches_z2(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    return _z(f, c) >= c.z2
+def high_tier_wanted(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """z at or above z2; or, where so calibrated, C1 still locked as braking begins."""
+    return _z(f, c) >= c.z2 or (c.high_tier_while_c1_locked and f.c1_locked)
+
+
+def c1_open_tiers_allowed(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """The high tier may hand over to the C1-open tiers (not where calibrated to keep C1)."""
+    return not c.high_tier_while_c1_locked
 
 
 def z_above_z1_band(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:

@@ -91,7 +91,7 @@ TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "brake_high_tier",
         "source": [*DRIVING, M.FRICTION_BRAKING],
         "dest": M.BRAKING_HIGH,
-        "conditions": [g.brake_pressed, g.regen_possible, g.z_reaches_z2],
+        "conditions": [g.brake_pressed, g.regen_possible, g.high_tier_wanted],
     },
     {
         "trigger": "brake_middle_tier",
@@ -141,7 +141,12 @@ TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "tier_down_to_middle",
         "source": M.BRAKING_HIGH,
         "dest": M.BRAKING_MIDDLE,
-        "conditions": [g.tier_dwell_elapsed, g.z_below_z2_band, g.sun_reaction_available],
+        "conditions": [
+            g.tier_dwell_elapsed,
+            g.c1_open_tiers_allowed,
+            g.z_below_z2_band,
+            g.sun_reaction_available,
+        ],
     },
     {
         "trigger": "tier_down_to_low",

@@ -155,6 +155,22 @@ SCENARIOS = [
         overrides={"braking.min_regen_ring_torque_nm": 300.0},
     ),
     Scenario(
+        "calibrated to keep C1 locked into braking: the high tier whatever z, no tier down",
+        [
+            Step(40, {"accumulator_pressure_pa": 165 * BAR}, M.STANDSTILL),
+            Step(2, {"accel_pedal": 0.3}, M.STANDSTILL_HYDRAULIC_START),
+            Step(10, {}, M.STANDSTILL),
+            Step(40, {"vehicle_speed_mps": 30 * KMH}, M.ENGINE_DRIVE, "110"),
+            Step(5, {"accel_pedal": 0.0, "brake_pedal": Z_LOW}, M.BRAKING_HIGH, "111",
+                 note="z < z1, but C1 is locked: high tier, C2 joins, C1 stays on"),
+            Step(120, {"brake_pedal": Z_LOW}, M.BRAKING_HIGH, "111",
+                 note="below both bands well past the tier dwell: still high"),
+            Step(60, {"brake_pedal": 0.0, "engine_running": True}, M.ENGINE_DRIVE,
+                 note="brake released with the engine running"),
+        ],
+        overrides={"braking.high_tier_while_c1_locked": True},
+    ),
+    Scenario(
         "conventional bus: electric start, engine launch, friction braking, stop",
         [
             Step(5, {}, M.STANDSTILL, "010", note="never engine-off: electric start, C0 open"),
