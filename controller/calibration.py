@@ -437,9 +437,21 @@ class Braking(_Section):
     high_tier_while_c1_locked: bool = Field(
         False,
         description=(
-            "Braking that begins with C1 locked (engine or hydraulic drive) takes the high tier "
-            "whatever z, and the high tier never hands over to the C1-open tiers: no C1 release "
-            "and resynchronisation at brake onset. Off: the tiers follow z (PHYSICS.md 9)"
+            "Braking that begins with C1 locked (engine or hydraulic drive) at or above "
+            "high_tier_while_c1_locked_min_speed_kmh takes the high tier whatever z, and the high "
+            "tier hands over to the C1-open tiers only below that speed: no C1 release and "
+            "resynchronisation at brake onset. Off: the tiers follow z (PHYSICS.md 9)"
+        ),
+    )
+    high_tier_while_c1_locked_min_speed_kmh: float = Field(
+        18.0,
+        ge=0,
+        le=100,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "km/h"},
+        description=(
+            "Speed floor of high_tier_while_c1_locked: slower, the tiers follow z (the engine's "
+            "drag in 1st and 2nd gear costs more than the C1 release)"
         ),
     )
 

@@ -138,6 +138,7 @@ class CompiledCalibration:
     min_regen_ring_nm: float
     tier_dwell_ticks: int
     high_tier_while_c1_locked: bool
+    high_tier_while_c1_locked_min_mps: float
     # clutches
     slip_tol_radps: float
     lock_timeout_ticks: int
@@ -259,6 +260,7 @@ class CompiledCalibration:
             min_regen_ring_nm=b.min_regen_ring_torque_nm,
             tier_dwell_ticks=_ticks(b.min_dwell_s, dt),
             high_tier_while_c1_locked=b.high_tier_while_c1_locked,
+            high_tier_while_c1_locked_min_mps=b.high_tier_while_c1_locked_min_speed_kmh * KMH,
             slip_tol_radps=c.slip_tolerance_rpm * RPM,
             lock_timeout_ticks=max(1, _ticks(c.lock_timeout_s, dt)),
             release_pa=c.release_pressure_bar * BAR,

@@ -193,13 +193,20 @@ def z_reaches_z1(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
 
 
 def high_tier_wanted(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    """z at or above z2; or, where so calibrated, C1 still locked as braking begins."""
-    return _z(f, c) >= c.z2 or (c.high_tier_while_c1_locked and f.c1_locked)
+    """z at or above z2; or, where so calibrated, C1 still locked as braking begins fast enough."""
+    return _z(f, c) >= c.z2 or (
+        c.high_tier_while_c1_locked
+        and f.c1_locked
+        and f.vehicle_speed_mps >= c.high_tier_while_c1_locked_min_mps
+    )
 
 
 def c1_open_tiers_allowed(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    """The high tier may hand over to the C1-open tiers (not where calibrated to keep C1)."""
-    return not c.high_tier_while_c1_locked
+    """The high tier may hand over to the C1-open tiers (where calibrated to keep C1: only below
+    the switch's speed floor)."""
+    return (
+        not c.high_tier_while_c1_locked or f.vehicle_speed_mps < c.high_tier_while_c1_locked_min_mps
+    )
 
 
 def z_above_z1_band(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
