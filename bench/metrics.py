@@ -140,12 +140,16 @@ def gear_changes(gear: np.ndarray) -> int:
     return int(np.count_nonzero(np.diff(g) != 0)) if g.size else 0
 
 
+def wheel_speed_radps(log: RunLog) -> np.ndarray | None:
+    """The wheel speed of the truth record (rad/s), as logged under either of its names."""
+    w = _get(log, "truth.wheel_speed_radps")
+    return _get(log, "truth.meas_wheel_speed_radps") if w is None else w
+
+
 def braking_power_w(log: RunLog) -> np.ndarray:
     """Driveline braking power at the wheels (W, >= 0): ``max(0, -T_wheel * w_wheel)``."""
     t_w = _get(log, "truth.wheel_torque_nm")
-    w = _get(log, "truth.wheel_speed_radps")
-    if w is None:
-        w = _get(log, "truth.meas_wheel_speed_radps")
+    w = wheel_speed_radps(log)
     if t_w is None or w is None:
         return np.zeros(log.tick.shape[0])
     return np.maximum(0.0, -t_w * w)
@@ -153,12 +157,20 @@ def braking_power_w(log: RunLog) -> np.ndarray:
 
 def friction_brake_power_w(log: RunLog) -> np.ndarray:
     fb = _get(log, "truth.friction_brake_torque_nm")
-    w = _get(log, "truth.wheel_speed_radps")
-    if w is None:
-        w = _get(log, "truth.meas_wheel_speed_radps")
+    w = wheel_speed_radps(log)
     if fb is None or w is None:
         return np.zeros(log.tick.shape[0])
     return np.abs(fb * w)
+
+
+def braking_ticks(log: RunLog) -> np.ndarray:
+    """Ticks on which the wheels brake (bool): the driveline absorbs power at the wheels, or the
+    friction brakes are applied. The regen and braking-energy metrics count over these."""
+    braking = braking_power_w(log) > 0.0
+    fb_t = _get(log, "truth.friction_brake_torque_nm")
+    if fb_t is not None:
+        braking |= fb_t > 0.0
+    return braking
 
 
 def invariant_violations(log: RunLog, limits: Limits) -> dict[str, int]:
@@ -284,10 +296,7 @@ def compute_metrics(
     )
     e_brake = float(np.sum(p_brake[:-1]) * dt) + e_fric
     p_acc = _get(log, "truth.accumulator_power_in_w")
-    fb_t = _get(log, "truth.friction_brake_torque_nm")
-    braking = p_brake > 0.0
-    if fb_t is not None:
-        braking |= fb_t > 0.0
+    braking = braking_ticks(log)
     e_regen = (
         0.0 if p_acc is None else float(np.sum(np.maximum(p_acc, 0.0)[:-1] * braking[:-1]) * dt)
     )

@@ -41,15 +41,15 @@ friction-brake torque a positive magnitude, speeds forward positive.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from bench.metrics import braking_power_w
+from bench.metrics import braking_ticks, wheel_speed_radps
 from bench.runlog import RunLog
 from plant.accumulator import Accumulator
 from plant.coupler import Geometry
-from plant.engine import build_engine
+from plant.engine import Engine, build_engine
 from plant.params import RPM_TO_RADPS, VehicleParams
 from plant.pump_motor import X_ISOLATION, PumpMotorConst
 
@@ -71,14 +71,7 @@ class RegenCeilings:
     events: int
 
     def as_dict(self) -> dict[str, float | int]:
-        return {
-            "braking_energy_wheel_mj": self.braking_energy_wheel_mj,
-            "simulated_pct": self.simulated_pct,
-            "run_gear_pct": self.run_gear_pct,
-            "per_event_pct": self.per_event_pct,
-            "per_tick_pct": self.per_tick_pct,
-            "events": self.events,
-        }
+        return asdict(self)
 
 
 def pumping_power_w(
@@ -149,10 +142,11 @@ def room_j(
     return float(acc.work_in_j)
 
 
-def _spin_down_s(params: VehicleParams, geometry: Geometry) -> tuple[np.ndarray, np.ndarray]:
+def _spin_down_s(
+    params: VehicleParams, geometry: Geometry, engine: Engine
+) -> tuple[np.ndarray, np.ndarray]:
     """(engine speed grid, time to stop from it) with C1 open and no ring torque: the sun and the
     ring (reflected, the carrier held by the vehicle) decelerate under the engine's drag."""
-    engine = build_engine(params.engine, params.base_dir)
     w = np.linspace(0.0, params.engine.max_speed_rpm * RPM_TO_RADPS, 401)
     drag = np.array([max(-engine.drag_torque_nm(float(x)), 1.0) for x in w])
     beta = geometry.beta
@@ -165,8 +159,9 @@ def _spin_down_s(params: VehicleParams, geometry: Geometry) -> tuple[np.ndarray,
 def _power_tables(
     log: RunLog, params: VehicleParams, ticks: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Accumulator power (W) per braking tick and gear: (C1 locked, C1 open with the engine at
-    rest, C1 locked spin-down ticks for an opening at each tick); ``_NO`` where unusable."""
+    """Per braking tick and gear: accumulator power (W) with C1 locked, the same with C1 open and
+    the engine at rest (``_NO`` where the gear is unusable), and the ticks the engine would take
+    to spin down if C1 were opened on that tick."""
     g = Geometry.from_params(params)
     pm = PumpMotorConst.from_params(params.pump_motor)
     dl = params.driveline
@@ -182,12 +177,9 @@ def _power_tables(
     j_ring = g.j_ring_kgm2 + g.j_pm_kgm2
 
     ch = log.channels
-    w_name = (
-        "truth.wheel_speed_radps"
-        if "truth.wheel_speed_radps" in ch
-        else "truth.meas_wheel_speed_radps"
-    )
-    ww_all = np.asarray(ch[w_name].values, dtype=np.float64)
+    ww_all = wheel_speed_radps(log)
+    if ww_all is None:
+        raise ValueError("the log has no wheel speed (truth.wheel_speed_radps)")
     alpha_all = np.gradient(ww_all, log.dt_s)  # wheel angular acceleration, rad/s^2
     ww = ww_all[ticks]
     alpha = alpha_all[ticks]
@@ -196,7 +188,7 @@ def _power_tables(
     p = np.asarray(ch["sensor.accumulator_pressure_pa"].values, dtype=np.float64)[ticks]
     t_brake = t_f - t_w  # everything that retards the wheels (N m)
 
-    spin_w, spin_t = _spin_down_s(params, g)
+    spin_w, spin_t = _spin_down_s(params, g, engine)
     n_gears = len(g.gear_ratios)
     locked = np.empty((ticks.size, n_gears))
     opened = np.empty((ticks.size, n_gears))
@@ -270,8 +262,7 @@ def regen_ceilings(
     """The ceilings of module docstring for one run's log (braking energy and simulated recovery
     from the run's :class:`bench.metrics.RunMetrics`, whose braking mask is repeated here)."""
     dt = log.dt_s
-    braking = braking_power_w(log) > 0.0
-    braking |= np.asarray(log.channels["truth.friction_brake_torque_nm"].values) > 0.0
+    braking = braking_ticks(log)
     braking[-1] = False  # the metric integrates over the n - 1 steps
     ticks = np.flatnonzero(braking)
     e_brake_j = braking_energy_wheel_mj * 1e6

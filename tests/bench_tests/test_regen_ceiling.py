@@ -11,7 +11,7 @@ import pytest
 
 from bench import cycles
 from bench import simulate as sim
-from bench.metrics import braking_power_w
+from bench.metrics import braking_ticks
 from bench.regen_ceiling import (
     RegenCeilings,
     _power_tables,
@@ -128,8 +128,7 @@ def test_where_the_run_brakes_as_the_locked_configuration_assumes_both_agree() -
     the same physics (driveline, coupler inertia, drag, auxiliaries, P/M losses) both ways."""
     run = _gentle_stop_run()
     log = run.loop.log
-    braking = braking_power_w(log) > 0.0
-    braking |= log["truth.friction_brake_torque_nm"] > 0.0
+    braking = braking_ticks(log)
     braking[-1] = False
     ticks = np.flatnonzero(braking)
     locked, _, _ = _power_tables(log, PARAMS, ticks)
