@@ -102,7 +102,7 @@ class FaultMonitor:
         self.latched = 0
         self.pending = 0
         # channels missing or out of their valid range this tick (their value is unknown)
-        self.substituted: list[int] = []
+        self.substituted: tuple[int, ...] | list[int] = ()
         self._last = [r[5] for r in VALID_RANGES]
         self._prev: list[float | None] = [None] * len(VALID_RANGES)
         # consecutive-tick counters per fault class
@@ -148,37 +148,34 @@ class FaultMonitor:
         missing = False
         out_of_range = False
         changed = False
+        # channels off nominal this tick (clamped or substituted), and the subset missing or
+        # outside their valid range (their value is unknown); lists only when there are any
         bad: tuple[int, ...] | list[int] = ()
+        unknown: tuple[int, ...] | list[int] = ()
         last = self._last
-        ranges: tuple[tuple[str, float, float, float, float, float], ...] = ()
         if _all_nominal(*values):
             # the usual tick: every channel nominal, nothing to substitute or clamp
             last[:] = values
         else:
-            ranges = VALID_RANGES  # something is off nominal: the channel-by-channel path
-        # channels missing or outside their valid range this tick: their value is unknown
-        unknown: list[int] = []
-        for i, (_, lo, hi, nlo, nhi, _d) in enumerate(ranges):
-            x = values[i]
-            if nlo <= x <= nhi:
-                last[i] = x
-                continue
-            # slow path: something is off nominal
-            if not bad:
-                bad = []
-            bad.append(i)  # type: ignore[union-attr]
-            if not isinstance(x, (int, float)) or not _is_finite(x):
-                missing = True
-                values[i] = last[i]
+            bad, unknown = [], []  # something is off nominal: the channel-by-channel path
+            for i, (_, lo, hi, nlo, nhi, _d) in enumerate(VALID_RANGES):
+                x = values[i]
+                if nlo <= x <= nhi:
+                    last[i] = x
+                    continue
+                bad.append(i)
+                if not isinstance(x, (int, float)) or not _is_finite(x):
+                    missing = True
+                    values[i] = last[i]
+                    changed = True
+                    unknown.append(i)
+                    continue
+                if not lo <= x <= hi:
+                    out_of_range = True
+                    unknown.append(i)
+                values[i] = nlo if x < nlo else nhi
+                last[i] = values[i]
                 changed = True
-                unknown.append(i)
-                continue
-            if not lo <= x <= hi:
-                out_of_range = True
-                unknown.append(i)
-            values[i] = nlo if x < nlo else nhi
-            last[i] = values[i]
-            changed = True
         gear = f.gear
         if not isinstance(gear, int) or isinstance(gear, bool):
             if isinstance(gear, float) and _is_finite(gear) and gear == int(gear):
