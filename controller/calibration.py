@@ -196,6 +196,26 @@ class Pedals(_Section):
     standstill_hold_torque_nm: float = F(
         0, 60000, "N m", "Friction brake held at standstill while the accelerator is released"
     )
+    launch_hold_torque_nm: float = Field(
+        8000.0,
+        ge=0,
+        le=60000,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "N m"},
+        description=(
+            "Hill hold: the standstill hold stays on into the launch until the estimated drive "
+            "torque at the wheels reaches the lesser of this and the driver's demand (the wheel "
+            "torque that holds the design grade: 8 % at a 20 t crush load is 7.8 kN m)"
+        ),
+    )
+    launch_hold_timeout_s: float = Field(
+        3.0,
+        ge=0,
+        le=10,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description="Hill hold: released at the latest this long after the accelerator is pressed",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -444,6 +464,29 @@ class Braking(_Section):
             "resynchronisation at brake onset. Off: the tiers follow z (PHYSICS.md 9)"
         ),
     )
+    c1_open_min_speed_rpm: float = Field(
+        1000.0,
+        ge=0,
+        le=3000,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "rpm"},
+        description=(
+            "The C1-open tiers (low, middle) are entered only while the gearbox input (carrier "
+            "at C0 lock-up) turns at least this fast: slower, C1 could not be locked again by the "
+            "engine (it idles faster), so braking keeps C1 in the high tier"
+        ),
+    )
+    c1_relock_speed_rpm: float = Field(
+        850.0,
+        ge=0,
+        le=3000,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "rpm"},
+        description=(
+            "A C1-open tier hands over to the high tier (C1 locked again) once the gearbox input "
+            "falls below this, while the engine could still be governed to it (above idle)"
+        ),
+    )
     high_tier_while_c1_locked_min_speed_kmh: float = Field(
         18.0,
         ge=0,
@@ -477,6 +520,12 @@ class Braking(_Section):
                 h,
                 "hysteresis too wide: bands z1 +- h/2 and z2 +- h/2 must be positive and apart",
             )
+        if not self.c1_relock_speed_rpm < self.c1_open_min_speed_rpm:
+            raise _problem(
+                "c1_relock_speed_rpm",
+                self.c1_relock_speed_rpm,
+                "hysteresis: need c1_relock_speed < c1_open_min_speed",
+            )
         if not self.regen_min_speed_kmh < self.regen_enter_speed_kmh:
             raise _problem(
                 "regen_min_speed_kmh",
@@ -494,6 +543,19 @@ class Clutches(_Section):
     launch_engine_speed_rpm: float = F(500, 2000, "rpm", "Engine speed held while C0 slips")
     launch_torque_gain: float = F(0.1, 5, "1", "C0 capacity = gain x carrier torque demand")
     min_mode_dwell_s: float = F(0, 5, "s", "Least time in a driving mode before leaving it")
+    coupled_below_idle_min_torque_nm: float = Field(
+        350.0,
+        ge=0,
+        le=5000,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "N m"},
+        description=(
+            "Below idle speed the engine runs coupled (C1 and C0 locked: fired while turned by "
+            "the bus, or lugging) only while the driver asks at least this carrier torque; "
+            "less, and its idle governor would drive the bus faster than asked: C0 opens and "
+            "the engine launches through C0 slip"
+        ),
+    )
 
 
 class Control(_Section):
@@ -544,6 +606,105 @@ class Faults(_Section):
     frozen_min_displacement: float = F(
         0.01, 1, "1", "Pressure is checked for freezing while |displacement cmd| is above this"
     )
+    frozen_speed_tolerance_kmh: float = Field(
+        0.1,
+        ge=0.001,
+        le=5,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "km/h"},
+        description=(
+            "Vehicle speed counts as unchanged while within this of its value at the window's "
+            "start (25 quanta of a CAN wheel-speed signal's 1/256 km/h)"
+        ),
+    )
+    frozen_speed_evidence_kmh: float = Field(
+        1.0,
+        ge=0.001,
+        le=20,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "km/h"},
+        description=(
+            "Vehicle speed is frozen only if, over the window, the carrier speed (C0 locked, "
+            "gear engaged) shows the bus's speed changing by more than this"
+        ),
+    )
+    frozen_pressure_tolerance_bar: float = Field(
+        0.05,
+        ge=0.001,
+        le=10,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "bar"},
+        description=(
+            "Pressure counts as unchanged while within this of its value at the window's start "
+            "(a few quanta of a 0-400 bar sensor read with 14 bits, 0.024 bar)"
+        ),
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        if not self.frozen_speed_tolerance_kmh < self.frozen_speed_evidence_kmh:
+            raise _problem(
+                "frozen_speed_tolerance_kmh",
+                self.frozen_speed_tolerance_kmh,
+                "broken ordering: need frozen_speed_tolerance < frozen_speed_evidence",
+            )
+        return self
+
+
+class FaultReaction(_Section):
+    """What a detected fault does (docs/faults.md): retry, degrade, heal, latch."""
+
+    clutch_retries: int = Field(
+        2,
+        ge=0,
+        le=10,
+        json_schema_extra={"unit": "1"},
+        description=(
+            "A clutch not locked within lock_timeout_s is released and synchronised again this "
+            "many times before the sequencing fault counts as an occurrence"
+        ),
+    )
+    clutch_retry_backoff_s: float = Field(
+        0.5,
+        ge=0,
+        le=10,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description="Pause with the clutch released before the first retry; doubles each retry",
+    )
+    degrade_time_s: float = Field(
+        30.0,
+        ge=0,
+        le=600,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description=(
+            "After an occurrence (retries exhausted) the hydraulic functions are inhibited "
+            "(engine only) this long, then allowed again"
+        ),
+    )
+    clutch_latch_occurrences: int = Field(
+        3,
+        ge=1,
+        le=20,
+        json_schema_extra={"unit": "1"},
+        description="A clutch fault latches (limp home until key-off) at this many occurrences",
+    )
+    sensor_heal_time_s: float = Field(
+        2.0,
+        ge=0,
+        le=60,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description="A healable sensor fault heals once its condition has been absent this long",
+    )
+    sensor_latch_occurrences: int = Field(
+        3,
+        ge=1,
+        le=20,
+        json_schema_extra={"unit": "1"},
+        description="A healable sensor fault latches at its n-th occurrence in one key cycle",
+    )
 
 
 class Calibration(BaseModel):
@@ -565,6 +726,10 @@ class Calibration(BaseModel):
     control: Control
     engine_start: EngineStart
     faults: Faults
+    fault_reaction: FaultReaction = Field(
+        FaultReaction.model_validate({}),
+        description="Fault reaction policy (docs/faults.md); optional, defaults as shown",
+    )
 
     @model_validator(mode="after")
     def _cross(self) -> Self:
@@ -612,6 +777,14 @@ class Calibration(BaseModel):
                 "pedals.standstill_hold_torque_nm",
                 self.pedals.standstill_hold_torque_nm,
                 "out of range: must not exceed vehicle.friction_brake_max_torque_nm",
+            )
+        idle = self.vehicle.engine_idle_speed_rpm
+        if not idle < self.braking.c1_relock_speed_rpm:
+            raise _problem(
+                "braking.c1_relock_speed_rpm",
+                self.braking.c1_relock_speed_rpm,
+                f"broken ordering: must exceed vehicle.engine_idle_speed_rpm {idle:g} (the "
+                "engine must be able to govern the sun to it)",
             )
         ol = self.operating_line.engine_speed_rpm
         v = self.vehicle

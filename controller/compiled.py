@@ -116,6 +116,8 @@ class CompiledCalibration:
     brake_off: float
     stop_mps: float
     hold_nm: float
+    launch_hold_nm: float
+    launch_hold_ticks: int
     # tables
     pm_speed_axis_mps: tuple[float, ...]
     pm_pedal_axis: tuple[float, ...]
@@ -140,6 +142,8 @@ class CompiledCalibration:
     tier_dwell_ticks: int
     high_tier_while_c1_locked: bool
     high_tier_while_c1_locked_min_mps: float
+    c1_open_min_radps: float
+    c1_relock_radps: float
     # clutches
     slip_tol_radps: float
     lock_timeout_ticks: int
@@ -148,6 +152,7 @@ class CompiledCalibration:
     launch_radps: float
     launch_gain: float
     mode_dwell_ticks: int
+    coupled_min_nm: float
     # control
     pm_bw: float
     engine_bw: float
@@ -174,6 +179,16 @@ class CompiledCalibration:
     max_dp_pa: float  # per tick
     frozen_min_mps: float
     frozen_min_x: float
+    frozen_tol_mps: float
+    frozen_evidence_mps: float
+    frozen_tol_pa: float
+    # fault reaction
+    clutch_retries: int
+    clutch_backoff_ticks: int
+    degrade_ticks: int
+    clutch_latch_occurrences: int
+    heal_ticks: int
+    sensor_latch_occurrences: int
 
     @classmethod
     def from_calibration(cls, cal: Calibration) -> CompiledCalibration:
@@ -181,6 +196,7 @@ class CompiledCalibration:
         v, a, h, b = cal.vehicle, cal.accumulator, cal.hydraulics, cal.braking
         c, ct, es, f, sh = cal.clutches, cal.control, cal.engine_start, cal.faults, cal.shift
         p = cal.pedals
+        fr = cal.fault_reaction
         r = v.wheel_radius_m
         return cls(
             source=cal,
@@ -243,6 +259,8 @@ class CompiledCalibration:
             brake_off=p.brake_off,
             stop_mps=p.stop_speed_kmh * KMH,
             hold_nm=p.standstill_hold_torque_nm,
+            launch_hold_nm=p.launch_hold_torque_nm,
+            launch_hold_ticks=_ticks(p.launch_hold_timeout_s, dt),
             pm_speed_axis_mps=tuple(x * KMH for x in cal.pedal_map.speed_axis_kmh),
             pm_pedal_axis=tuple(cal.pedal_map.pedal_axis),
             pm_torque_nm=tuple(tuple(row) for row in cal.pedal_map.wheel_torque_nm),
@@ -265,6 +283,8 @@ class CompiledCalibration:
             tier_dwell_ticks=_ticks(b.min_dwell_s, dt),
             high_tier_while_c1_locked=b.high_tier_while_c1_locked,
             high_tier_while_c1_locked_min_mps=b.high_tier_while_c1_locked_min_speed_kmh * KMH,
+            c1_open_min_radps=b.c1_open_min_speed_rpm * RPM,
+            c1_relock_radps=b.c1_relock_speed_rpm * RPM,
             slip_tol_radps=c.slip_tolerance_rpm * RPM,
             lock_timeout_ticks=max(1, _ticks(c.lock_timeout_s, dt)),
             release_pa=c.release_pressure_bar * BAR,
@@ -272,6 +292,7 @@ class CompiledCalibration:
             launch_radps=c.launch_engine_speed_rpm * RPM,
             launch_gain=c.launch_torque_gain,
             mode_dwell_ticks=_ticks(c.min_mode_dwell_s, dt),
+            coupled_min_nm=c.coupled_below_idle_min_torque_nm,
             pm_bw=ct.pm_speed_bandwidth_radps,
             engine_bw=ct.engine_speed_bandwidth_radps,
             sync_x_max=ct.sync_max_displacement,
@@ -295,6 +316,15 @@ class CompiledCalibration:
             max_dp_pa=f.max_pressure_rate_bar_per_s * BAR * dt,
             frozen_min_mps=f.frozen_min_speed_kmh * KMH,
             frozen_min_x=f.frozen_min_displacement,
+            frozen_tol_mps=f.frozen_speed_tolerance_kmh * KMH,
+            frozen_evidence_mps=f.frozen_speed_evidence_kmh * KMH,
+            frozen_tol_pa=f.frozen_pressure_tolerance_bar * BAR,
+            clutch_retries=fr.clutch_retries,
+            clutch_backoff_ticks=_ticks(fr.clutch_retry_backoff_s, dt),
+            degrade_ticks=_ticks(fr.degrade_time_s, dt),
+            clutch_latch_occurrences=fr.clutch_latch_occurrences,
+            heal_ticks=max(1, _ticks(fr.sensor_heal_time_s, dt)),
+            sensor_latch_occurrences=fr.sensor_latch_occurrences,
         )
 
     # --- small helpers used by guards and mode functions (plain floats) ----------------------
@@ -316,6 +346,19 @@ class CompiledCalibration:
 
     def decel_demand_mps2(self, brake_pedal: float) -> float:
         return interp1(self.brake_pedal_axis, self.brake_decel_mps2, brake_pedal)
+
+    def gearbox_input_radps(self, speed_mps: float, gear: int) -> float:
+        """Gearbox input speed (the carrier's speed with C0 locked) for a vehicle speed, 0 in
+        neutral."""
+        return speed_mps / self.wheel_radius_m * self.overall_ratio(gear)
+
+    def engine_runs_coupled(self, gearbox_input_radps: float, carrier_demand_nm: float) -> bool:
+        """Whether the engine may run coupled to the wheels (C1 and C0 locked) at this gearbox
+        input speed: at idle speed or above, or below it under enough demand (lugging)."""
+        return (
+            gearbox_input_radps >= self.idle_radps - self.slip_tol_radps
+            or carrier_demand_nm >= self.coupled_min_nm
+        )
 
     def wheel_torque_demand_nm(self, speed_mps: float, accel_pedal: float) -> float:
         return interp2(

@@ -13,7 +13,9 @@ control and the output guards act on the result afterwards.
 Before the clutch sequencer runs, :class:`StandstillPolicy` decides whether the engine is
 wanted, and at standstill whether it stays off (start-stop) with the drivetrain locked for a
 hydraulic launch (:data:`~controller.modes.STANDSTILL_ENGINE_OFF`), or, on a bus without
-hydraulics, with the drivetrain as for idling until the electric starter restarts it.
+hydraulics, with the drivetrain as for idling until the electric starter restarts it; then
+:func:`c1_reconnect` withholds a C1 the engine could not synchronise (the engine is stopped
+instead and C1 locks with engine and carrier at rest).
 
 Sign conventions: ``o.x`` is the P/M displacement fraction (> 0 drives the ring forward, < 0
 pumps into the accumulator); torques in N m, ``o.friction`` at the wheels (>= 0).
@@ -38,7 +40,9 @@ _S_ENGINE_STOPPING = SubState.ENGINE_STOPPING
 _S_FIRING = SubState.FIRING
 _S_IDLING = SubState.IDLING
 _S_STOP_TO_RESTART = SubState.STOP_TO_RESTART
+_S_RELEASING = SubState.RELEASING
 _M_STANDSTILL = Mode.STANDSTILL
+_ON, _OFF, _HOLD = Clutch.ON, Clutch.OFF, Clutch.HOLD
 _ENGINE_STOPPED_RADPS = 3.0  # engine counts as at rest below this (for locking the drivetrain)
 # modes that want the engine running (the standstill policy decides for STANDSTILL)
 _ENGINE_WANTED = frozenset({Mode.ENGINE_DRIVE, Mode.LIMP_HOME, Mode.HYBRID_DRIVE})
@@ -56,12 +60,14 @@ class Outputs:
     | friction | N m | service-brake torque at the wheels (>= 0) |
     | engine_wanted | bool | the engine is meant to run (set by :class:`StandstillPolicy`) |
     | x_sync, throttle_sync | 1 or None | a synchroniser's P/M displacement / throttle, overriding ``x`` / ``throttle`` |
+    | reconnect | bool | C1 withheld (:func:`c1_reconnect`): the engine is stopped, the bus brought to rest |
     """
 
     __slots__ = (
         "engine_wanted",
         "friction",
         "fuel",
+        "reconnect",
         "start",
         "sub",
         "throttle",
@@ -84,6 +90,7 @@ class Outputs:
         self.friction = brake_nm
         self.x_sync: float | None = None
         self.throttle_sync: float | None = None
+        self.reconnect = False
 
 
 class StandstillPolicy:
@@ -109,10 +116,17 @@ class StandstillPolicy:
     on_mode_change = reset
 
     def decide(
-        self, mode: Mode, f: SensorFrame, c: CompiledCalibration, d: Derived, o: Outputs
+        self,
+        mode: Mode,
+        f: SensorFrame,
+        c: CompiledCalibration,
+        d: Derived,
+        o: Outputs,
+        hydraulics_inhibited: bool = False,
     ) -> tuple[Clutch, Clutch, Clutch]:
         """The clutch targets for this tick; sets ``o.engine_wanted`` (and, at standstill,
-        ``o.sub`` and ``o.fuel``)."""
+        ``o.sub`` and ``o.fuel``). Degraded to engine only (``hydraulics_inhibited``), the
+        engine stays on at standstill."""
         if mode is not _M_STANDSTILL:
             o.engine_wanted = mode in _ENGINE_WANTED
             return MODE_CLUTCHES[mode]
@@ -124,7 +138,8 @@ class StandstillPolicy:
         p = f.accumulator_pressure_pa
         # the engine may stay off while the P/M can restart it; the driver's accelerator
         # is answered by the hydraulic launch / restart transitions
-        allow_off = c.start_stop and p >= c.p_crank_pa
+        start_stop = c.start_stop and not hydraulics_inhibited
+        allow_off = start_stop and p >= c.p_crank_pa
         if running or not allow_off:
             self.standby = False
         if running:
@@ -132,7 +147,7 @@ class StandstillPolicy:
             # stop only with enough for a hydraulic launch: hysteresis against the restart
             # threshold (restart_min_pressure_bar), or it would stop and restart in turn
             if (
-                c.start_stop
+                start_stop
                 and p >= c.p_launch_pa
                 and not d.accel_on
                 and self.stopped_ticks >= c.engine_stop_delay_ticks
@@ -184,6 +199,37 @@ class StandstillPolicy:
         else:
             self.stop_engine = False
             o.engine_wanted = True  # electric start by the law
+
+
+def c1_reconnect(
+    mode: Mode,
+    f: SensorFrame,
+    c: CompiledCalibration,
+    d: Derived,
+    o: Outputs,
+    targets: tuple[Clutch, Clutch, Clutch],
+) -> tuple[Clutch, Clutch, Clutch]:
+    """C1 to be locked with the P/M declutched: only the engine can synchronise it, and only
+    to a carrier it can be governed to (C0 locked, gearbox input at idle speed or above); or
+    with engine and carrier both at rest. Otherwise C1 is not asked for (HOLD: no lock timeout
+    runs, no fault): the engine is stopped and the bus brought to rest (``o.reconnect``; the
+    engine-drive law holds the brake, ``engine_stalled`` restarts it at standstill), where
+    C1 locks at zero slip and the engine restarts with C0 open. At a7091dd this C1 was asked
+    for at a crawl (the carrier pinned below idle by C0) and CLUTCH_C1_NO_LOCK latched."""
+    if targets[1] is not _ON or targets[2] is not _OFF or f.c1_locked:
+        return targets
+    tol = c.slip_tol_radps
+    # running, or to be started on its own (C1 open) by the engine-drive law first
+    engine_can = f.c0_locked and d.ratio > 0.0 and d.w_gbin >= c.idle_radps - tol
+    at_rest = f.engine_speed_radps < _ENGINE_STOPPED_RADPS and abs(f.carrier_speed_radps) <= tol
+    if engine_can or at_rest:
+        return targets
+    o.reconnect = True
+    o.engine_wanted = False
+    if mode is _M_STANDSTILL:
+        o.fuel = False  # stop the idling engine: C1 locks with both at rest
+        o.sub = _S_ENGINE_STOPPING
+    return (targets[0], _HOLD, targets[2])
 
 
 ControlLaw = Callable[
@@ -296,7 +342,12 @@ def engine_drive(
 ) -> None:
     """Engine throttle for the carrier demand; restart a stopped engine (also limp home)."""
     we = f.engine_speed_radps
-    if f.engine_running:
+    if o.reconnect:
+        # C1 out of the engine's reach (c1_reconnect): engine stopped, bus brought to rest
+        if f.vehicle_speed_mps >= c.stop_mps:
+            o.friction = max(o.friction, c.hold_nm)
+        o.sub = _S_STOP_TO_RESTART
+    elif f.engine_running:
         o.fuel = True
         starter.run(c, True)
         wot = c.wot_nm_at(we)
@@ -306,10 +357,19 @@ def engine_drive(
         # restart there (the engine_stalled transition) rather than crank the bus
         o.friction = max(o.friction, c.hold_nm)
         o.sub = _S_STOP_TO_RESTART
-    elif f.c1_locked and we >= c.firing_radps:
+    elif (
+        f.c1_locked
+        and we >= c.firing_radps
+        and c.engine_runs_coupled(d.w_gbin, d.carrier_demand_nm)
+    ):
         o.fuel = True  # turned by the vehicle: it fires without the starter
         o.sub = _S_FIRING
         starter.run(c, False)  # counts as an attempt (timeout, retry)
+    elif f.c1_locked and f.c0_pressure_pa > 0.1 * c.release_pa:
+        # C0 lets go first (launch control opens it), down to a tenth of its release pressure
+        # (what is left carries a few per cent of its capacity): neither the starter nor the
+        # idle governor of the fired engine may drive the bus
+        o.sub = _S_RELEASING
     elif not seq.releasing:
         # electric start: alone with C1 open, or with C0 opened by the launch logic
         _electric_start(f, c, o, starter)

@@ -7,14 +7,22 @@ Every tick the monitor checks the raw :class:`~controller.signals.SensorFrame`:
 | SENSOR_MISSING | a float channel NaN/inf, gear not an integer (``missing_debounce_s``) |
 | SENSOR_OUT_OF_RANGE | a channel outside ``VALID_RANGES`` (``range_debounce_s``) |
 | SENSOR_IMPLAUSIBLE | speed or pressure rate beyond physics (``implausible_debounce_s``) |
-| SENSOR_FROZEN | vehicle speed bit-identical while moving with a pedal pressed, or pressure |
-| | bit-identical while the P/M displaces with C2 locked (``frozen_time_s``) |
+| SENSOR_FROZEN | vehicle speed within ``frozen_speed_tolerance_kmh`` of its window-start value |
+| | while the carrier speed (C0 locked, a gear engaged) moves the implied vehicle speed by |
+| | more than ``frozen_speed_evidence_kmh``; or pressure within ``frozen_pressure_tolerance_bar`` |
+| | while the P/M displaces with C2 locked (window ``frozen_time_s``) |
 | ACCUMULATOR_OVERPRESSURE | pressure above ``overpressure_bar`` (``overpressure_debounce_s``) |
 | PM_OVERSPEED | abs(P/M speed) above ``pm_overspeed_rpm`` (``pm_overspeed_debounce_s``) |
 
-The clutch and engine-start faults are raised by the clutch sequencer and the starter (their
-debounce is their timeout). A fault condition that persists for its debounce time latches;
-latched faults stay until the key cycles (``reset``).
+A steady cruise is no evidence of a frozen speed signal: a CAN wheel-speed signal quantised to
+1/256 km/h is bit-identical for seconds at a steady 50 km/h, so the speed check needs a second
+witness (the carrier) that the bus's speed changed while the signal did not.
+
+The monitor *detects*: ``confirmed`` holds the bits whose condition has outlasted its debounce
+this tick, ``pending`` those whose condition is present at all (debouncing, or a frozen channel
+that has not moved since). What a confirmed fault does (limp home, healing, latching) is the
+reaction policy's business (:mod:`controller.fault_policy`, docs/faults.md). The clutch and
+engine-start faults are raised by the sequencer and the starter through that policy.
 
 The monitor also hands the controller a *sanitised* frame: a NaN channel is replaced by its
 last valid value (a safe default before the first one) and an out-of-range one is clamped to
@@ -51,6 +59,7 @@ _IDX_V = FLOAT_FIELDS.index("vehicle_speed_mps")
 _IDX_WE = FLOAT_FIELDS.index("engine_speed_radps")
 _IDX_P = FLOAT_FIELDS.index("accumulator_pressure_pa")
 _IDX_WPM = FLOAT_FIELDS.index("pm_speed_radps")
+_IDX_WC = FLOAT_FIELDS.index("carrier_speed_radps")
 
 
 def _nominal_check() -> Callable[..., bool]:
@@ -81,8 +90,43 @@ def _is_finite(x: float) -> bool:
     return x - x == 0.0  # False for NaN and +-inf, cheaper than math.isfinite on a hot path
 
 
+class _FrozenWindow:
+    """One channel's frozen-signal window: the value at its start, how many samples stayed
+    within the tolerance of it, and the range a second witness moved over meanwhile."""
+
+    __slots__ = ("held", "hi", "lo", "n", "start")
+
+    def __init__(self) -> None:
+        self.n = 0  # samples in the window (0: no window)
+        self.start = 0.0  # the channel's value at the window's start
+        self.lo = 0.0  # witness range over the window
+        self.hi = 0.0
+        self.held = False  # confirmed frozen, not yet seen to move again
+
+    def sample(self, x: float, tol: float, witness: float) -> None:
+        if self.n == 0 or abs(x - self.start) > tol:
+            self.n = 1
+            self.start = x
+            self.lo = self.hi = witness
+            self.held = False  # moved: alive again
+            return
+        self.n += 1
+        if witness < self.lo:
+            self.lo = witness
+        elif witness > self.hi:
+            self.hi = witness
+
+    def stop(self, x: float | None, tol: float) -> None:
+        """The check's precondition does not hold this tick: no window. A channel confirmed
+        frozen stays held until its value departs from the frozen one."""
+        self.n = 0
+        if self.held and x is not None and abs(x - self.start) > tol:
+            self.held = False
+
+
 class FaultMonitor:
-    """Debounced sensor and limit monitoring; latches fault bits until reset (key cycle)."""
+    """Debounced sensor and limit monitoring: which fault conditions are present (``pending``)
+    and which have outlasted their debounce (``confirmed``), tick by tick."""
 
     __slots__ = (
         "_cal",
@@ -91,15 +135,16 @@ class FaultMonitor:
         "_frozen_v",
         "_last",
         "_last_gear",
+        "_last_gear_window",
         "_prev",
-        "latched",
+        "confirmed",
         "pending",
         "substituted",
     )
 
     def __init__(self, cal: CompiledCalibration) -> None:
         self._cal = cal
-        self.latched = 0
+        self.confirmed = 0
         self.pending = 0
         # channels missing or out of their valid range this tick (their value is unknown)
         self.substituted: tuple[int, ...] | list[int] = ()
@@ -107,15 +152,13 @@ class FaultMonitor:
         self._prev: list[float | None] = [None] * len(VALID_RANGES)
         # consecutive-tick counters per fault class
         self._count = {f: 0 for f in Fault if f}
-        self._frozen_v = 0
-        self._frozen_p = 0
+        self._frozen_v = _FrozenWindow()
+        self._frozen_p = _FrozenWindow()
         self._last_gear = 0
+        self._last_gear_window = 0
 
     def reset(self) -> None:
         self.__init__(self._cal)  # type: ignore[misc]
-
-    def latch(self, fault: Fault) -> None:
-        self.latched |= int(fault)
 
     def _debounce(self, fault: Fault, active: bool, ticks: int) -> None:
         if active:
@@ -123,7 +166,7 @@ class FaultMonitor:
             self._count[fault] = n
             self.pending |= int(fault)
             if n >= ticks:
-                self.latched |= int(fault)
+                self.confirmed |= int(fault)
         elif self._count[fault]:
             self._count[fault] = 0
 
@@ -131,6 +174,7 @@ class FaultMonitor:
         """Check one raw frame, update debouncers, return a frame safe to compute with."""
         c = self._cal
         self.pending = 0
+        self.confirmed = 0
         values = [
             f.accel_pedal,
             f.brake_pedal,
@@ -214,33 +258,42 @@ class FaultMonitor:
         if implausible or count[_IMPLAUSIBLE]:
             self._debounce(_IMPLAUSIBLE, implausible, c.implausible_ticks)
 
-        # frozen: a live signal bit-identical for too long (frozen_ticks samples in a row)
+        # frozen: a signal that stays within its tolerance for frozen_ticks samples although
+        # the physics says it must move (docs/faults.md states the quantisation assumed)
+        fv = self._frozen_v
+        ratio = c.overall_ratio(gear)
         if (
             pv is not None
-            and v == pv
             and _IDX_V not in bad
+            and _IDX_WC not in bad
             and v > c.frozen_min_mps
-            and (values[0] >= 0.1 or values[1] >= 0.1)
+            and f.c0_locked
+            and ratio > 0.0
+            and gear == self._last_gear_window
         ):
-            self._frozen_v += 1
+            # the carrier's witness: the vehicle speed it implies with C0 locked in this gear
+            fv.sample(v, c.frozen_tol_mps, values[_IDX_WC] * c.wheel_radius_m / ratio)
+            if fv.n >= c.frozen_ticks and fv.hi - fv.lo > c.frozen_evidence_mps:
+                fv.held = True
         else:
-            self._frozen_v = 0
+            fv.stop(None if _IDX_V in bad else v, c.frozen_tol_mps)
+        self._last_gear_window = gear
+        fp = self._frozen_p
         if (
             pp is not None
-            and pa == pp
             and _IDX_P not in bad
             and f.c2_locked
             and abs(prev_x_cmd) >= c.frozen_min_x
             and abs(values[_IDX_WPM]) > 10.0
         ):
-            self._frozen_p += 1
+            fp.sample(pa, c.frozen_tol_pa, 0.0)
+            if fp.n >= c.frozen_ticks:
+                fp.held = True
         else:
-            self._frozen_p = 0
-        n_frozen = self._frozen_v if self._frozen_v >= self._frozen_p else self._frozen_p
-        if n_frozen:
+            fp.stop(None if _IDX_P in bad else pa, c.frozen_tol_pa)
+        if fv.held or fp.held:
             self.pending |= _FROZEN_BIT
-            if n_frozen + 1 >= c.frozen_ticks:
-                self.latched |= _FROZEN_BIT
+            self.confirmed |= _FROZEN_BIT
 
         over = pa > c.overpressure_pa
         if over or count[_OVERPRESSURE]:

@@ -15,19 +15,22 @@ from controller.signals import SensorFrame
 
 
 class Timers:
-    """Tick counters and the latched outputs of the tick-counted monitors that guards read.
+    """Tick counters and the outputs of the tick-counted monitors that guards read.
 
     | name | unit | meaning |
     |---|---|---|
     | ticks_in_mode | tick | ticks since the current mode was entered (0 on the entry tick) |
-    | latched_faults | bitmask | latched :class:`~controller.modes.Fault` bits (debounced) |
+    | active_faults | bitmask | :class:`~controller.modes.Fault` bits whose reaction is in force |
+    | | | (confirmed and not yet healed, or latched): limp home |
+    | hydraulics_inhibited | bool | a sequencing fault degraded the bus to engine only for a while |
     """
 
-    __slots__ = ("latched_faults", "ticks_in_mode")
+    __slots__ = ("active_faults", "hydraulics_inhibited", "ticks_in_mode")
 
     def __init__(self) -> None:
         self.ticks_in_mode = 0
-        self.latched_faults = 0
+        self.active_faults = 0
+        self.hydraulics_inhibited = False
 
 
 Guard = Callable[[SensorFrame, CompiledCalibration, Timers], bool]
@@ -48,8 +51,23 @@ def key_on(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     return bool(f.key_on)
 
 
-def fault_latched(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    return t.latched_faults != 0
+def fault_active(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """A fault's reaction is in force (confirmed, not healed; or latched): limp home."""
+    return t.active_faults != 0
+
+
+def faults_healed(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """No fault's reaction is in force any more (every confirmed fault healed)."""
+    return t.active_faults == 0
+
+
+def hydraulics_inhibited(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """Degraded to engine only (a sequencing fault's reaction): no hydraulic function."""
+    return t.hydraulics_inhibited
+
+
+def _hydraulics(c: CompiledCalibration, t: Timers) -> bool:
+    return c.hydraulics and not t.hydraulics_inhibited
 
 
 def dwell_elapsed(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
@@ -100,10 +118,22 @@ def engine_can_fire(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     return f.engine_speed_radps >= c.firing_radps or f.carrier_speed_radps >= c.firing_radps
 
 
+def engine_can_run_coupled(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """An engine fired with C1 and C0 locked may run there: the gearbox input turns at idle
+    speed or above, or the driver asks enough torque to lug it below idle
+    (coupled_below_idle_min_torque_nm); otherwise its idle governor would drive the bus."""
+    w = c.gearbox_input_radps(f.vehicle_speed_mps, f.gear)
+    return c.engine_runs_coupled(w, _carrier_demand_nm(f, c))
+
+
+def engine_cannot_run_coupled(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    return not engine_can_run_coupled(f, c, t)
+
+
 def hydraulic_launch_ready(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """Enough pressure for a hydraulic launch, slow enough for hydraulic drive."""
     return (
-        c.hydraulics
+        _hydraulics(c, t)
         and f.accumulator_pressure_pa >= c.p_launch_pa
         and f.vehicle_speed_mps < c.hd_enter_max_mps
     )
@@ -113,7 +143,7 @@ def hydraulic_restart_wanted(f: SensorFrame, c: CompiledCalibration, t: Timers) 
     """Engine off, the P/M can crank it, and it is needed (driver wants to go, or the reserve
     for a later hydraulic restart is running out)."""
     return (
-        c.hydraulics
+        _hydraulics(c, t)
         and not f.engine_running
         and f.accumulator_pressure_pa >= c.p_crank_pa
         and (f.accel_pedal >= c.accel_on or f.accumulator_pressure_pa < c.p_restart_pa)
@@ -121,8 +151,15 @@ def hydraulic_restart_wanted(f: SensorFrame, c: CompiledCalibration, t: Timers) 
 
 
 def dynamic_start_possible(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    """Engine stopped, enough pressure for the P/M to turn it (and the bus) to firing speed."""
-    return c.hydraulics and not f.engine_running and f.accumulator_pressure_pa >= c.p_crank_pa
+    """Engine stopped, enough pressure for the P/M to turn it (and the bus) to firing speed;
+    with C1 open, room to pump too (the P/M raises the sun by braking the ring, PHYSICS.md 3):
+    the regeneration entry threshold, as regen_possible has it."""
+    return (
+        _hydraulics(c, t)
+        and not f.engine_running
+        and f.accumulator_pressure_pa >= c.p_crank_pa
+        and (f.c1_locked or f.accumulator_pressure_pa < 2.0 * c.p_pumping_off_pa - c.p_max_pa)
+    )
 
 
 def stopped_engine_off(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
@@ -166,11 +203,12 @@ def hydraulic_drive_should_end(f: SensorFrame, c: CompiledCalibration, t: Timers
 
 
 def regen_possible(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    """Regeneration may start: room in the accumulator and fast enough (entry, with hysteresis)."""
+    """Regeneration may start: room in the accumulator and fast enough (entry, with hysteresis);
+    with C2 open, enough pressure to motor the free P/M shaft up to ring speed first."""
     return (
-        c.hydraulics
+        _hydraulics(c, t)
         and f.accumulator_pressure_pa < 2.0 * c.p_pumping_off_pa - c.p_max_pa
-        and f.accumulator_pressure_pa > c.p_min_pa
+        and f.accumulator_pressure_pa > (c.p_min_pa if f.c2_locked else c.p_motoring_off_pa)
         and f.vehicle_speed_mps >= c.regen_enter_mps
     )
 
@@ -178,7 +216,7 @@ def regen_possible(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
 def regen_lost(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """Regeneration must stop: accumulator full or too slow (exit)."""
     return (
-        not c.hydraulics
+        not _hydraulics(c, t)
         or f.accumulator_pressure_pa >= c.p_pumping_off_pa
         or f.vehicle_speed_mps < c.regen_min_mps
     )
@@ -226,6 +264,34 @@ def c1_open_tiers_allowed(f: SensorFrame, c: CompiledCalibration, t: Timers) -> 
     )
 
 
+def c1_relockable(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """The gearbox input turns fast enough (c1_open_min_speed_rpm) for the engine to lock C1
+    again after a C1-open tier: only then may braking open C1."""
+    return c.gearbox_input_radps(f.vehicle_speed_mps, f.gear) >= c.c1_open_min_radps
+
+
+def c1_not_relockable(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    return not c1_relockable(f, c, t)
+
+
+def regen_spares_engine(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """The engine is off, or the gearbox input turns at least at c1_relock_speed_rpm, fast
+    enough for regeneration to be worth stopping it: at a crawl a running engine keeps idling
+    through friction braking (a creeping bus's brake taps had stopped and restarted it every
+    second). The C1-relock speed, not the C1-open one: from 850 to 1000 rpm the high tier
+    keeps C1 (measured on Manhattan: saving 37.7 % with the 1000 rpm bound)."""
+    return not f.engine_running or c.gearbox_input_radps(f.vehicle_speed_mps, f.gear) >= (
+        c.c1_relock_radps
+    )
+
+
+def c1_relock_due(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """In a C1-open tier, the gearbox input (a gear engaged) has fallen below
+    c1_relock_speed_rpm: lock C1 now, while the engine can still be governed to it."""
+    w = c.gearbox_input_radps(f.vehicle_speed_mps, f.gear)
+    return 0.0 < w < c.c1_relock_radps
+
+
 def z_above_z1_band(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     return _z(f, c) >= c.z1 + c.z_half_hyst
 
@@ -257,7 +323,13 @@ def _hybrid_engine_nm(f: SensorFrame, c: CompiledCalibration) -> float:
 
 def hybrid_window_entered(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """Pressure high, speed in the window, engine running, demand the P/M can balance."""
-    if not (c.hybrid and f.engine_running and f.gear != 0 and f.accel_pedal >= c.accel_on):
+    if not (
+        c.hybrid
+        and not t.hydraulics_inhibited
+        and f.engine_running
+        and f.gear != 0
+        and f.accel_pedal >= c.accel_on
+    ):
         return False
     if f.accumulator_pressure_pa < c.p_hybrid_enter_pa:
         return False
@@ -270,7 +342,11 @@ def hybrid_window_entered(f: SensorFrame, c: CompiledCalibration, t: Timers) -> 
 
 
 def hybrid_window_left(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    if f.accumulator_pressure_pa < c.p_hybrid_exit_pa or f.accel_pedal < c.accel_off:
+    if (
+        t.hydraulics_inhibited
+        or f.accumulator_pressure_pa < c.p_hybrid_exit_pa
+        or f.accel_pedal < c.accel_off
+    ):
         return True
     if not 0.9 * c.hybrid_min_mps <= f.vehicle_speed_mps <= 1.05 * c.hybrid_max_mps:
         return True

@@ -5,8 +5,10 @@ With the engine connected (C1 locked and the engine fuelled, cranking or to be s
 slips on launch: its capacity follows the demand (``launch_gain``) while the throttle holds
 the engine at ``launch_speed_rpm``, and it locks once the slip is within tolerance. It opens
 before the engine would be pulled below its stall speed (coasting or braking at a crawl, a
-downshift at a crawl). With the engine unfuelled or decoupled it simply stays locked, or locks
-when in sync.
+downshift at a crawl), and below idle speed when the demand is too small to lug the engine
+there. A stopped engine coupled through C1 below the speed it may run coupled at is never
+cranked against the bus: C0 stays open until it runs. With the engine unfuelled or decoupled
+C0 simply stays locked, or locks when in sync.
 """
 
 from __future__ import annotations
@@ -33,11 +35,18 @@ def c0_launch(
     """
     ratio = d.ratio
     w_gbin = d.w_gbin
+    if (
+        f.c1_locked
+        and not f.engine_running
+        and not (w_gbin >= c.firing_radps and c.engine_runs_coupled(w_gbin, d.carrier_demand_nm))
+    ):
+        # a dead engine coupled at a crawl or at rest: let go, and stay open while it is
+        # cranked (the starter must turn the engine, not the bus) and until it runs; then
+        # the slip control launches (at a7091dd C0 was re-applied while cranking and
+        # chattered: the starter drove the bus, the engine never fired)
+        return 0.0, None
     engine_connected = f.c1_locked and engine_active
     if not engine_connected:
-        if f.c1_locked and not f.engine_running and 0.0 < w_gbin < c.idle_radps:
-            # a dead engine coupled at a crawl: let go, the restart needs C0 open
-            return 0.0, None
         # engine unfuelled or decoupled: C0 simply stays locked (or locks when in sync)
         if f.c0_locked or (ratio > 0.0 and abs(f.carrier_speed_radps - w_gbin) <= c.slip_tol_radps):
             return (0.0 if releasing and not f.c0_locked else 1.0), None
@@ -56,16 +65,30 @@ def c0_launch(
         # braking, at idle speed already (the clutch takes its fill time to let go)
         if w_gbin < c.idle_radps and not d.accel_on:
             return 0.0, None
+        # below idle with little demand: the engine's idle governor would drive the bus up
+        # to idle speed (coupled_below_idle_min_torque_nm); it slips instead
+        if f.engine_running and not c.engine_runs_coupled(w_gbin, d.carrier_demand_nm):
+            return 0.0, None
         if w_gbin < 1.02 * c.stall_radps:
             return 0.0, None
         return 1.0, None
-    if not d.accel_on or releasing:
+    # slipping already: held down to accel_off (hysteresis against accel_on)
+    if releasing or not (d.accel_on or (prev > 0.0 and f.accel_pedal >= c.accel_off)):
         return 0.0, None
-    if abs(we - w_gbin) <= c.slip_tol_radps and w_gbin >= c.stall_radps:
-        return 1.0, None
-    cap = c.launch_gain * d.carrier_demand_nm / c.c0_capacity_nm
-    cap = clamp(cap, 0.02, 1.0)
+    if (
+        abs(we - w_gbin) <= c.slip_tol_radps
+        and w_gbin >= c.stall_radps
+        and c.engine_runs_coupled(w_gbin, d.carrier_demand_nm)
+    ):
+        return 1.0, None  # in sync where the engine may run coupled: lock
     wot = c.wot_nm_at(we)
+    # never more clutch torque than the engine can give at its speed, less as it is pulled
+    # below the launch speed towards its stall speed: a crush-loaded bus at full pedal asked
+    # ~1100 N m of an engine with 700 N m at idle and lugged it to a stall, launch after launch
+    lug = (we - c.stall_radps) / (c.launch_radps - c.stall_radps)
+    engine_nm = 0.9 * wot * (0.0 if lug < 0.0 else (1.0 if lug > 1.0 else lug))
+    demand_nm = c.launch_gain * d.carrier_demand_nm
+    cap = clamp((demand_nm if demand_nm < engine_nm else engine_nm) / c.c0_capacity_nm, 0.02, 1.0)
     tq = (
         cap * c.c0_capacity_nm
         + c.engine_inertia_kgm2 * c.engine_bw * (c.launch_radps - we)

@@ -39,7 +39,28 @@ TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "fault_to_limp_home",
         "source": [m for m in ALL_BUT_OFF if m is not M.LIMP_HOME],
         "dest": M.LIMP_HOME,
-        "conditions": [g.fault_latched],
+        "conditions": [g.fault_active],
+    },
+    {
+        # every confirmed fault healed (none latched): limp home hands back to engine drive,
+        # whose clutch plan it shares
+        "trigger": "limp_home_recovered",
+        "source": M.LIMP_HOME,
+        "dest": M.ENGINE_DRIVE,
+        "conditions": [g.dwell_elapsed, g.faults_healed],
+    },
+    {
+        # a sequencing fault degraded the bus to engine only for a while
+        "trigger": "hydraulics_degraded",
+        "source": [M.HYDRAULIC_DRIVE, M.DYNAMIC_HYDRAULIC_START],
+        "dest": M.ENGINE_DRIVE,
+        "conditions": [g.hydraulics_inhibited],
+    },
+    {
+        "trigger": "hydraulic_restart_inhibited",
+        "source": M.STANDSTILL_HYDRAULIC_START,
+        "dest": M.STANDSTILL,
+        "conditions": [g.hydraulics_inhibited],
     },
     {"trigger": "key_switched_on", "source": M.OFF, "dest": M.STANDSTILL, "conditions": [g.key_on]},
     # --- standstill: launch and restart ---
@@ -91,7 +112,24 @@ TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "brake_high_tier",
         "source": [*DRIVING, M.FRICTION_BRAKING],
         "dest": M.BRAKING_HIGH,
-        "conditions": [g.brake_pressed, g.regen_possible, g.high_tier_wanted],
+        "conditions": [
+            g.brake_pressed,
+            g.regen_possible,
+            g.regen_spares_engine,
+            g.high_tier_wanted,
+        ],
+    },
+    {
+        # too slow for the engine to lock C1 again after a C1-open tier: keep C1 (high tier)
+        "trigger": "brake_high_tier_c1_kept",
+        "source": [*DRIVING, M.FRICTION_BRAKING],
+        "dest": M.BRAKING_HIGH,
+        "conditions": [
+            g.brake_pressed,
+            g.regen_possible,
+            g.regen_spares_engine,
+            g.c1_not_relockable,
+        ],
     },
     {
         "trigger": "brake_middle_tier",
@@ -100,6 +138,7 @@ TRANSITIONS: list[dict[str, Any]] = [
         "conditions": [
             g.brake_pressed,
             g.regen_possible,
+            g.c1_relockable,
             g.sun_reaction_available,
             g.ring_speed_allows_c1_open,
             g.z_reaches_z1,
@@ -112,6 +151,7 @@ TRANSITIONS: list[dict[str, Any]] = [
         "conditions": [
             g.brake_pressed,
             g.regen_possible,
+            g.c1_relockable,
             g.sun_reaction_available,
             g.ring_speed_allows_c1_open,
         ],
@@ -135,6 +175,14 @@ TRANSITIONS: list[dict[str, Any]] = [
         "dest": M.FRICTION_BRAKING,
         "conditions": [g.sun_reaction_lost],
     },
+    {
+        # slowing in a C1-open tier: lock C1 while the engine can still be governed to the
+        # carrier (hysteresis against c1_relockable: c1_relock < c1_open_min speed)
+        "trigger": "c1_relock_before_crawl",
+        "source": [M.BRAKING_LOW, M.BRAKING_MIDDLE],
+        "dest": M.BRAKING_HIGH,
+        "conditions": [g.c1_relock_due],
+    },
     # --- braking tier changes (hysteresis bands around z1, z2; minimum dwell) ---
     {
         "trigger": "tier_up_to_high",
@@ -155,6 +203,7 @@ TRANSITIONS: list[dict[str, Any]] = [
         "conditions": [
             g.tier_dwell_elapsed,
             g.c1_open_tiers_allowed,
+            g.c1_relockable,
             g.z_below_z2_band,
             g.sun_reaction_available,
             g.ring_speed_allows_c1_open,
@@ -177,7 +226,12 @@ TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "brake_released_dynamic_start",
         "source": BRAKING,
         "dest": M.DYNAMIC_HYDRAULIC_START,
-        "conditions": [g.dwell_elapsed, g.brake_released, g.dynamic_start_possible],
+        "conditions": [
+            g.dwell_elapsed,
+            g.brake_released,
+            g.dynamic_start_possible,
+            g.engine_can_run_coupled,
+        ],
     },
     {
         "trigger": "brake_released_engine",
@@ -190,7 +244,20 @@ TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "hydraulic_drive_ends",
         "source": M.HYDRAULIC_DRIVE,
         "dest": M.DYNAMIC_HYDRAULIC_START,
-        "conditions": [g.dwell_elapsed, g.hydraulic_drive_should_end, g.engine_can_fire],
+        "conditions": [
+            g.dwell_elapsed,
+            g.hydraulic_drive_should_end,
+            g.engine_can_fire,
+            g.engine_can_run_coupled,
+        ],
+    },
+    {
+        # below idle speed the engine would drive the bus up to it if fired coupled: engine
+        # drive instead, which starts it with C0 open and launches through C0 slip
+        "trigger": "hydraulic_drive_ends_at_crawl",
+        "source": M.HYDRAULIC_DRIVE,
+        "dest": M.ENGINE_DRIVE,
+        "conditions": [g.dwell_elapsed, g.hydraulic_drive_should_end, g.engine_cannot_run_coupled],
     },
     {
         "trigger": "engine_fired",

@@ -43,6 +43,7 @@ class SubState(IntEnum):
     LAUNCH = 11  # launch clutch C0 slipping under control
     SHIFTING = 12  # gear change in progress (torque interrupted)
     STOP_TO_RESTART = 13  # engine off and decoupled below idle speed: braking to restart
+    CLUTCH_RETRY = 14  # a clutch did not lock in time: held released, retried after a back-off
 
 
 class Fault(IntFlag):
@@ -116,5 +117,5 @@ MODE_DESCRIPTIONS: dict[Mode, str] = {
     Mode.BRAKING_MIDDLE: "C1 off, C2 on: P/M pumps, friction for the rest",
     Mode.BRAKING_HIGH: "C1+C2 on: P/M, engine drag and friction",
     Mode.FRICTION_BRAKING: "friction brakes only (accumulator full, too slow, no reaction)",
-    Mode.LIMP_HOME: "latched fault: C2 off, P/M at zero, engine drive only",
+    Mode.LIMP_HOME: "fault reaction: C2 off, P/M at zero, engine drive only (any speed)",
 }

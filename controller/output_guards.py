@@ -88,11 +88,13 @@ def guard_outputs(
     seq: ClutchSequencer,
     mode: Mode,
     gear: int,
+    hydraulics_inhibited: bool = False,
 ) -> CommandFrame:
     """The command of this tick: the parts arbitrated, every output limited.
 
     Sets ``o.sub`` to its final value, clamps the sequencer's clutch commands ``seq.cmd`` in
-    place and keeps them as its ``prev``; ``gear`` is the gear to request.
+    place and keeps them as its ``prev``; ``gear`` is the gear to request;
+    ``hydraulics_inhibited``: degraded to engine only (the fault policy), the P/M kept at zero.
     """
     # arbitration: synchronisers over the control law, brake over propulsion, neutral
     x = o.x
@@ -122,7 +124,7 @@ def guard_outputs(
     # limits
     if cmd[2] == 0.0 and not seq.syncing[2]:
         x = 0.0  # P/M unloaded and not synchronising: keep it still
-    if mode is _M_LIMP_HOME or mode is _M_OFF or not c.hydraulics:
+    if mode is _M_LIMP_HOME or mode is _M_OFF or not c.hydraulics or hydraulics_inhibited:
         x = 0.0
     # clamp inlined on the per-tick outputs (the same expressions: NaN becomes lo)
     x = (x if x <= 1.0 else 1.0) if x >= -1.0 else -1.0

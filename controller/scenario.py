@@ -115,7 +115,8 @@ class IdealActuators:
             self.locked = applied
             self.gear = cmd.requested_gear
         # measured speed and pressure move at plausible rates (10 m/s^2, 1500 bar/s) and carry a
-        # little sensor noise, so that a held input is neither implausible nor frozen
+        # little sensor noise, so that a held input is neither implausible nor frozen (the
+        # frozen-speed check needs a moving witness besides; the stand-in's carrier agrees)
         self.tick += 1
         dither = (1e-6 if self.tick % 2 else -1e-6) if inputs.get(SENSOR_NOISE, True) else 0.0
         v = self._slew(self.v_mps, float(inputs.get("vehicle_speed_mps", 0.0)), 0.1)
@@ -184,7 +185,8 @@ class IdealActuators:
         merged.update(values)
         merged.update(inputs)
         merged["vehicle_speed_mps"] = v + dither if v > 0.0 else v
-        merged["accumulator_pressure_pa"] = p + 1e5 * dither
+        # +-0.1 bar: more than the frozen-pressure tolerance (frozen_pressure_tolerance_bar)
+        merged["accumulator_pressure_pa"] = p + 1e10 * dither  # +-1e4 Pa, 0 with the noise off
         return SensorFrame(**{f.name: merged[f.name] for f in dataclasses.fields(SensorFrame)})
 
     def answer(self, cmd: CommandFrame, diag: Diagnostics) -> None:

@@ -11,8 +11,11 @@ what each clutch should be: OFF, ON, HOLD (keep it if locked, never newly engage
    and marked *syncing*; :mod:`controller.synchronisers` then brings its slip to zero;
 3. **engage**: a clutch within tolerance (on a slip computed from trusted speeds) is applied;
    once applied it stays applied while the mode wants it, even if it slips for a moment;
-4. **confirm**: lock-up must follow within ``lock_timeout_s`` of asking, else the clutch's
-   NO_LOCK fault latches.
+4. **confirm**: lock-up must follow within ``lock_timeout_s`` of asking. A clutch that does
+   not lock in time is a sequencing timeout, not (yet) a hardware fault: the fault policy
+   (:mod:`controller.fault_policy`) has it released for a back-off and synchronised afresh
+   (sub-state CLUTCH_RETRY), then degrades the bus to engine only for a while, and latches the
+   clutch's NO_LOCK fault only when the symptom repeats (docs/faults.md).
 
 Finally :meth:`ClutchSequencer.interlock` makes sure no clutch is engaged in a tick in which
 another one is released. The phase (RELEASING, SYNCHRONISING, ENGAGING or ACTIVE) is reported
@@ -23,8 +26,9 @@ from __future__ import annotations
 
 from controller.compiled import CompiledCalibration
 from controller.derived import Derived
+from controller.fault_policy import FaultPolicy
 from controller.faults import FLOAT_FIELDS, FaultMonitor
-from controller.modes import Clutch, Fault, SubState
+from controller.modes import Clutch, SubState
 from controller.signals import SensorFrame
 
 # sensor channels whose values make up each clutch's slip (C0, C1, C2)
@@ -33,9 +37,9 @@ _SLIP_CHANNELS = (
     frozenset(FLOAT_FIELDS.index(n) for n in ("engine_speed_radps", "carrier_speed_radps")),
     frozenset(FLOAT_FIELDS.index(n) for n in ("pm_speed_radps", "ring_speed_radps")),
 )
-_CLUTCH_FAULTS = (Fault.CLUTCH_C0_NO_LOCK, Fault.CLUTCH_C1_NO_LOCK, Fault.CLUTCH_C2_NO_LOCK)
 _OFF, _ON, _HOLD = Clutch.OFF, Clutch.ON, Clutch.HOLD
 _S_ACTIVE = SubState.ACTIVE
+_S_CLUTCH_RETRY = SubState.CLUTCH_RETRY
 _S_ENGAGING = SubState.ENGAGING
 _S_RELEASING = SubState.RELEASING
 _S_SYNCHRONISING = SubState.SYNCHRONISING
@@ -45,7 +49,8 @@ class ClutchSequencer:
     """Release, synchronise, engage and confirm C0, C1 and C2 (see the module docstring).
 
     State: ``prev`` (last tick's commands, as the output guards left them), ``wait`` (ticks each
-    clutch has been asked for without locking) and ``release_ticks``. Results of :meth:`step`,
+    clutch has been asked for without locking), ``backoff`` (ticks each clutch is still held
+    released before a retry) and ``release_ticks``. Results of :meth:`step`,
     valid until the next tick: ``cmd`` (this tick's commands, C0 still to be set by launch
     control when the mode says LAUNCH), ``syncing`` (clutches left open to be synchronised),
     ``releasing``, ``sequenced`` (nothing releasing or syncing: the mode's control law may act)
@@ -53,6 +58,7 @@ class ClutchSequencer:
     """
 
     __slots__ = (
+        "backoff",
         "cmd",
         "phase",
         "prev",
@@ -71,6 +77,7 @@ class ClutchSequencer:
         self.prev = [0.0, 0.0, 0.0]
         self.cmd = self.prev
         self.wait = [0, 0, 0]
+        self.backoff = [0, 0, 0]
         self.release_ticks = 0
         self.syncing = [False, False, False]
         self.releasing = False
@@ -78,8 +85,9 @@ class ClutchSequencer:
         self.phase = _S_ACTIVE
 
     def on_mode_change(self) -> None:
-        """A new mode: the lock and release timeouts start afresh."""
+        """A new mode: the lock and release timeouts (and retry back-offs) start afresh."""
         self.wait = [0, 0, 0]
+        self.backoff = [0, 0, 0]
         self.release_ticks = 0
 
     def step(
@@ -89,6 +97,7 @@ class ClutchSequencer:
         d: Derived,
         targets: tuple[Clutch, Clutch, Clutch],
         faults: FaultMonitor,
+        policy: FaultPolicy,
     ) -> None:
         """One tick of sequencing towards ``targets`` (C0, C1, C2); see the class docstring."""
         locked = (f.c0_locked, f.c1_locked, f.c2_locked)
@@ -122,18 +131,34 @@ class ClutchSequencer:
         else:
             self.release_ticks = 0
         syncing = [False, False, False]
+        backing_off = False
         if not releasing:
             wait = self.wait
+            backoff = self.backoff
             for i in range(3):
                 if targets[i] is not _ON:
                     continue
                 if locked[i]:
                     cmd[i] = 1.0
                     wait[i] = 0
+                    policy.clutch_locked(i)
+                    continue
+                if backoff[i] > 0:
+                    # retry back-off: held released, then synchronised afresh
+                    backoff[i] -= 1
+                    backing_off = True
+                    phase = _S_CLUTCH_RETRY
                     continue
                 wait[i] += 1
                 if wait[i] > c.lock_timeout_ticks:
-                    faults.latch(_CLUTCH_FAULTS[i])
+                    # not locked in time: the policy says retry (after a back-off), degrade
+                    # or (at the n-th occurrence) latch
+                    wait[i] = 0
+                    backoff[i] = policy.clutch_timeout(i)
+                    if backoff[i] > 0:
+                        backing_off = True
+                        phase = _S_CLUTCH_RETRY
+                        continue
                 if prev[i] > 0.0:
                     # applied already (engaged within tolerance, still filling, or slipping
                     # after a torque peak or a gear change): keep the clamp, it re-locks by
@@ -160,7 +185,9 @@ class ClutchSequencer:
         self.cmd = cmd
         self.syncing = syncing
         self.releasing = releasing
-        self.sequenced = not releasing and not (syncing[0] or syncing[1] or syncing[2])
+        self.sequenced = (
+            not releasing and not backing_off and not (syncing[0] or syncing[1] or syncing[2])
+        )
         self.phase = phase
 
     def interlock(self) -> None:

@@ -96,14 +96,18 @@ class Diagnostics:
     |---|---|---|---|
     | mode | enum | :class:`controller.modes.Mode` (0..11) | operating mode; an ``IntEnum``, log it as an integer with the member names as value names |
     | sub_state | enum | :class:`controller.modes.SubState` (0..12) | clutch-sequence phase (releasing, synchronising, engaging) or the mode's activity (cranking, launch, ...) |
-    | fault_codes | bitmask | :class:`controller.modes.Fault` bits | latched faults (cleared only by a key cycle); non-zero means limp home |
+    | fault_codes | bitmask | :class:`controller.modes.Fault` bits | faults whose reaction is in force (confirmed and not healed, or latched); non-zero means limp home |
     | braking_tier | enum | :class:`controller.modes.BrakingTier` (0..4) | 0 not braking, 1 low, 2 middle, 3 high, 4 friction only |
+    | latched_faults | bitmask | :class:`controller.modes.Fault` bits | faults latched until the key cycles: a technician must look at them (docs/faults.md) |
+    | fault_memory | bitmask | :class:`controller.modes.Fault` bits | every fault confirmed since key-on, healed or not, including sequencing occurrences that only degraded the bus |
     """
 
     mode: int
     sub_state: int
     fault_codes: int
     braking_tier: int
+    latched_faults: int = 0
+    fault_memory: int = 0
 
 
 # The signal tables above are wider than the line limit on purpose (one row per field).

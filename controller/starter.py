@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from controller.compiled import CompiledCalibration
-from controller.faults import FaultMonitor
+from controller.fault_policy import FaultPolicy
 from controller.modes import Fault, SubState
 
 _S_ACTIVE = SubState.ACTIVE
@@ -15,14 +15,15 @@ _F_ENGINE_NO_FIRE = Fault.ENGINE_NO_FIRE
 class Starter:
     """Engine start attempts: crank (starter or P/M) until it runs, time out, pause, retry.
 
-    After ``max_attempts`` failed attempts ENGINE_NO_FIRE latches in ``faults``. Attempts
+    After ``max_attempts`` failed attempts ENGINE_NO_FIRE latches in ``faults`` (the fault
+    policy: a repeated symptom). Attempts
     reset once the engine runs and at a key cycle (:meth:`reset`); a mode change ends the
     attempt and its pause (:meth:`on_mode_change`) but keeps the count.
     """
 
     __slots__ = ("attempts", "faults", "pausing", "ticks")
 
-    def __init__(self, faults: FaultMonitor) -> None:
+    def __init__(self, faults: FaultPolicy) -> None:
         self.faults = faults
         self.reset()
 

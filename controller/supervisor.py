@@ -37,10 +37,12 @@ from collections.abc import Callable
 
 from controller.calibration import Calibration
 from controller.compiled import CompiledCalibration
-from controller.control_laws import CONTROL_LAWS, Outputs, StandstillPolicy
+from controller.control_laws import CONTROL_LAWS, Outputs, StandstillPolicy, c1_reconnect
 from controller.derived import Derived
+from controller.fault_policy import FaultPolicy
 from controller.faults import FaultMonitor
 from controller.guards import Timers
+from controller.hill_hold import HillHold
 from controller.launch import c0_launch
 from controller.machine import ModeModel, build_machine, guard_table
 from controller.modes import BrakingTier, Clutch, Mode, SubState
@@ -55,6 +57,8 @@ from controller.synchronisers import Synchronisers
 # metaclass (about 70 ns, against 7 ns for a global).
 _LAUNCH = Clutch.LAUNCH
 _M_OFF = Mode.OFF
+_M_STANDSTILL = Mode.STANDSTILL
+_M_STANDSTILL_HYDRAULIC_START = Mode.STANDSTILL_HYDRAULIC_START
 _S_ACTIVE = SubState.ACTIVE
 _S_LAUNCH = SubState.LAUNCH
 _T_NONE = BrakingTier.NONE
@@ -82,13 +86,15 @@ class SupervisoryController:
         self._listeners: list[TransitionListener] = []
         self.timers = Timers()
         self.faults = FaultMonitor(calibration)
+        self.fault_policy = FaultPolicy(calibration)
+        self.hill_hold = HillHold(calibration)
         # the parts, each holding its own state
         self._derived = Derived()
         self._out = Outputs()
         self._policy = StandstillPolicy()
         self._seq = ClutchSequencer()
         self._sync = Synchronisers()
-        self._starter = Starter(self.faults)
+        self._starter = Starter(self.fault_policy)
         self._shift = ShiftGate(calibration)
         self.gears = self._shift.gears
         self._fired: str | None = None
@@ -109,12 +115,15 @@ class SupervisoryController:
         self._machine.set_state(_M_OFF)
         self.timers.__init__()  # type: ignore[misc]
         self.faults.reset()
+        self.fault_policy.reset()
+        self.hill_hold.reset()
         self._policy.reset()
         self._seq.reset()
         self._sync.reset()
         self._starter.reset()
         self._shift.reset()
         self._x = 0.0  # last commanded P/M displacement (the fault monitor's plausibility)
+        self._last: CommandFrame | None = None  # last command (the hill hold's drive estimate)
         self._diag: Diagnostics | None = None
 
     # --- machine hooks -----------------------------------------------------------------------
@@ -136,8 +145,10 @@ class SupervisoryController:
         if dest is _M_OFF:
             # key cycle: latched faults clear, monitors start afresh
             self.faults.reset()
+            self.fault_policy.reset()
             self._starter.attempts = 0
-            t.latched_faults = 0
+            t.active_faults = 0
+            t.hydraulics_inhibited = False
         for listener in self._listeners:
             listener(trigger, source, dest)
         return dest
@@ -148,9 +159,12 @@ class SupervisoryController:
         """One period: sensor frame in, command and diagnostics out (see the module docstring)."""
         c = self.cal
         faults = self.faults
+        policy = self.fault_policy
         timers = self.timers
         f = faults.step(frame, self._x)
-        timers.latched_faults = faults.latched
+        policy.step(faults.confirmed, faults.pending)
+        timers.active_faults = policy.active
+        timers.hydraulics_inhibited = inhibited = policy.hydraulics_inhibited
         # the mode machine: the first transition of the current mode whose guards all hold
         mode: Mode = self._model.state
         for conds, trigger, _dest in self._table[mode]:
@@ -166,34 +180,75 @@ class SupervisoryController:
         d.update(f, c)
         o = self._out
         o.begin(d.brake_nm)
-        targets = self._policy.decide(mode, f, c, d, o)
+        targets = c1_reconnect(mode, f, c, d, o, self._policy.decide(mode, f, c, d, o, inhibited))
         seq = self._seq
-        seq.step(c, f, d, targets, faults)
+        seq.step(c, f, d, targets, faults, policy)
         sync = self._sync
         if not seq.sequenced or sync.pm_i_active:  # else nothing to synchronise or to reset
             sync.step(c, f, d, o, seq.syncing, targets[2])
         CONTROL_LAWS[mode](f, c, d, o, seq, self._starter)
         if targets[0] is _LAUNCH:
             self._launch(f, d, o, seq)
+        if mode is not _M_OFF:
+            self._hold(mode, f, d, o)
         # clutch faults raised this tick count now (limp home takes over next tick)
-        timers.latched_faults = faults.latched
+        timers.active_faults = active = policy.active
+        timers.hydraulics_inhibited = policy.hydraulics_inhibited
         gear = self._shift.request(f, c, o, mode, self._x)
-        command = guard_outputs(f, c, d, o, seq, mode, gear)
+        command = guard_outputs(f, c, d, o, seq, mode, gear, inhibited)
         self._x = command.pm_displacement_cmd
+        self._last = command
 
         # diagnostics: the last record again while nothing in it changed
         diag = self._diag
-        latched = faults.latched
         sub = o.sub
         if (
             diag is None
             or diag.mode is not mode
             or diag.sub_state is not sub
-            or diag.fault_codes != latched
+            or diag.fault_codes != active
+            or diag.fault_memory != policy.memory
         ):
-            diag = Diagnostics(mode, sub, latched, _TIER.get(mode, _T_NONE))
+            diag = Diagnostics(
+                mode, sub, active, _TIER.get(mode, _T_NONE), policy.latched, policy.memory
+            )
             self._diag = diag
         return command, diag
+
+    def _hold(self, mode: Mode, f: SensorFrame, d: Derived, o: Outputs) -> None:
+        """Hill hold and roll-back protection (:mod:`controller.hill_hold`): at least the hold
+        torque while the drive cannot yet hold the bus."""
+        c = self.cal
+        v = f.vehicle_speed_mps
+        hold = self.hill_hold.step(
+            (mode is _M_STANDSTILL or mode is _M_STANDSTILL_HYDRAULIC_START) and v < c.stop_mps,
+            d.accel_on,
+            v,
+            c.wheel_torque_demand_nm(v, f.accel_pedal) if d.accel_on else 0.0,
+            self._drive_wheel_nm(f, d),
+        )
+        if hold > o.friction:
+            o.friction = hold
+
+    def _drive_wheel_nm(self, f: SensorFrame, d: Derived) -> float:
+        """Estimated drive torque at the wheels from the last command (for the hill hold): the
+        P/M's through the locked coupler, the engine's through C1, at most what a slipping C0
+        carries; none in neutral or with C0 released (it may report locked at rest)."""
+        last = self._last
+        if last is None or d.ratio <= 0.0 or last.c0_capacity_cmd <= 0.0:
+            return 0.0
+        c = self.cal
+        carrier = 0.0
+        if f.c1_locked:
+            if f.c2_locked:
+                # the displacement actuator's lag: the shift gate's first-order estimate
+                carrier += self._shift.x_est * d.kdp
+            if f.engine_running and last.fuel_enable:
+                carrier += last.throttle * c.wot_nm_at(f.engine_speed_radps)
+        if not f.c0_locked:
+            c0_nm = last.c0_capacity_cmd * c.c0_capacity_nm
+            carrier = c0_nm if carrier > c0_nm else carrier
+        return carrier * d.ratio * c.eta_driveline
 
     def _launch(self, f: SensorFrame, d: Derived, o: Outputs, seq: ClutchSequencer) -> None:
         """C0 under launch control; its throttle while it slips takes over the law's."""

@@ -111,12 +111,22 @@ class Synchronisers:
                 if f.c1_locked and f.engine_running and engine_wanted:
                     throttle_sync = engine_governor(c, d.w_gbin, f.engine_speed_radps)
                 elif f.c1_locked and f.c2_locked and c2_target is not _OFF and kdp > 0.0:
-                    x_sync = pm_loaded(
-                        c,
-                        d.w_gbin,
-                        f.carrier_speed_radps,
-                        kdp,
-                        c.pm_inertia_kgm2 + c.engine_inertia_kgm2,
+                    # C1 and C2 locked: the P/M turns the whole coupler with the engine on it.
+                    # Feed-forward: the engine's drag, or its breakaway torque when stopped (as
+                    # the C1 branch has it), so that the proportional part need not overcome it
+                    # first (a P law alone asked ~150 N m against 200 N m of breakaway)
+                    ff = c.drag_nm_at(f.engine_speed_radps) / kdp
+                    x_sync = clamp(
+                        pm_loaded(
+                            c,
+                            d.w_gbin,
+                            f.carrier_speed_radps,
+                            kdp,
+                            c.pm_inertia_kgm2 + c.engine_inertia_kgm2,
+                        )
+                        + (ff if d.w_gbin > f.carrier_speed_radps else -ff),
+                        -1.0,
+                        1.0,
                     )
         else:
             x_sync = self.pm_free(c, f.ring_speed_radps, f.pm_speed_radps, kdp)

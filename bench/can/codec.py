@@ -65,6 +65,8 @@ SIGNALS: dict[tuple[Section, str], tuple[str, str]] = {
     ("diag", "sub_state"): ("HHB_VcuStatus", "SubState"),
     ("diag", "braking_tier"): ("HHB_VcuStatus", "BrakingTier"),
     ("diag", "fault_codes"): ("HHB_VcuStatus", "FaultCodes"),
+    ("diag", "latched_faults"): ("HHB_VcuStatus", "LatchedFaults"),
+    ("diag", "fault_memory"): ("HHB_VcuStatus", "FaultMemory"),
 }
 SECTION_RECORD: dict[Section, type] = {
     "sensor": SensorFrame,

@@ -117,7 +117,7 @@ class RigResult:
     """What the plant side received, one row per period."""
 
     commands: dict[str, np.ndarray]  # decoded from the command frames
-    diag: dict[str, np.ndarray]  # mode, sub_state, braking_tier, fault_codes from the status
+    diag: dict[str, np.ndarray]  # mode, sub_state, braking_tier and the fault masks from the status
     n: int
     missing_periods: int
 

@@ -24,15 +24,18 @@ REGEN_BAND_PP = 2.5
 COUNT_BAND = 0.20
 COUNT_BAND_MIN = 3
 
-# cycle: (regen_recovery_pct, {clutch: engagements}, engine_starts). Re-centred for issue 11
-# (auxiliary store, small losses, P/M at 2400 rpm, its C1-open guard, the start-stop launch
-# guard): measured with `./run python benchmarks/results_table.py` at i11b dee783a, whose
-# closed loop main's later commits do not change (a7091dd: cbd 42.84 %, c0/c1/c2 15/6/17, 14
-# starts; manhattan 53.61 %, 56/44/45, 51; ocbc 42.67 %, 97/51/68, 67).
+# cycle: (regen_recovery_pct, {clutch: engagements}, engine_starts). Re-centred for issue 12's
+# controller (C1 relocked before a crawl, no regeneration that stops a running engine at a
+# crawl, the C1 reconnect plan, fault-reaction policy, hill hold): measured with
+# `./run hhb simulate --cycle ../shared/cycles/X.csv` on the integration of branch i12b into
+# main 53eab58. Before (issue 11, i11b dee783a): cbd 46.40 %, 15/3/17, 14 starts; manhattan
+# 49.71 %, 40/61/51, 55; ocbc 40.04 %, 90/69/75, 73. The C1-open tiers now hand over to the
+# high tier at the relock speed, so C1 opens less and C0 (launch through C0 slip at a crawl)
+# more.
 CENTRES = {
-    "cbd": (46.40, {"c0": 15, "c1": 3, "c2": 17}, 14),
-    "manhattan": (49.71, {"c0": 40, "c1": 61, "c2": 51}, 55),
-    "ocbc": (40.04, {"c0": 90, "c1": 69, "c2": 75}, 73),
+    "cbd": (46.41, {"c0": 15, "c1": 3, "c2": 17}, 14),
+    "manhattan": (50.50, {"c0": 58, "c1": 37, "c2": 47}, 43),
+    "ocbc": (40.45, {"c0": 103, "c1": 52, "c2": 74}, 72),
 }
 
 

@@ -5,14 +5,15 @@ with a source list expands to one edge per source. These tests drive the control
 mode along the first scenario that reaches it, then do what the row's guards ask (key off, a
 latched fault, a stop, a brake at each tier's intensity, braking with regeneration ruled out,
 a released brake at three accumulator levels, a full accumulator) and check that the expanded
-edge itself fired. These tails take 80 of the 82 edges; the two left are a stop during a
-dynamic hydraulic start (the stand-in fires the engine within ticks, long before the bus can
-stop) and the middle tier losing the sun's reaction (the stand-in keeps the engine speed, and
-with it the drag that reacts the ring torque). The scenario files take both by overriding the
-stand-in (an engine that will not fire, a set engine speed):
+edge itself fired. Edges these tails leave untaken: a stop during a dynamic hydraulic start
+(the stand-in fires the engine within ticks, long before the bus can stop), a stop in the
+C1-open tiers (they hand over to the high tier first, c1_relock_before_crawl) and the middle
+tier losing the sun's reaction (the stand-in keeps the engine speed, and with it the drag that
+reacts the ring torque). The scenario files take what the stand-in allows by overriding it (an
+engine that will not fire, a set engine speed), e.g.
 ``examples/scenarios/stop_from/dynamic_hydraulic_start.toml`` and
-``examples/scenarios/reaction_lost/braking_middle.toml``; the scenario folder as a whole takes
-all 82 (``test_every_declared_transition_is_taken``).
+``examples/scenarios/reaction_lost/braking_middle.toml``;
+``test_every_declared_transition_is_taken`` checks the scenario folder as a whole.
 """
 
 from __future__ import annotations
@@ -91,7 +92,13 @@ def test_a_latched_fault_from_every_mode_goes_to_limp_home(mode: Mode) -> None:
 # A dynamic hydraulic start fires the engine within a few ticks, long before the bus (whose
 # speed the stand-in rate-limits to a real deceleration) can stop: the direct edge is there for
 # a start that outlasts the stop, which this stand-in cannot make.
-STOPPABLE = [m for m in REACHED if m in MOVING and m is not M.DYNAMIC_HYDRAULIC_START]
+# The C1-open tiers hand over to the high tier (c1_relock_before_crawl) before the engine could
+# no longer lock C1 again, far above the stop speed: they never stop themselves.
+STOPPABLE = [
+    m
+    for m in REACHED
+    if m in MOVING and m not in (M.DYNAMIC_HYDRAULIC_START, M.BRAKING_LOW, M.BRAKING_MIDDLE)
+]
 
 
 @pytest.mark.parametrize("mode", STOPPABLE, ids=lambda m: m.name)

@@ -59,13 +59,18 @@ NOMINAL = SensorFrame(
 RANGE = int(Fault.SENSOR_OUT_OF_RANGE)
 
 
-def _held(name: str, value: float, ticks: int) -> tuple[FaultMonitor, SensorFrame]:
+def _held(name: str, value: float, ticks: int) -> tuple[int, SensorFrame]:
+    """The faults confirmed on any of ``ticks`` ticks of ``name`` held at ``value`` (the monitor
+    only detects; the fault-reaction policy decides what a confirmation does), and the last
+    frame it passed on."""
     mon = FaultMonitor(CAL)
     frame = dataclasses.replace(NOMINAL, **{name: value})
     out = frame
+    confirmed = 0
     for _ in range(ticks):
         out = mon.step(frame, 0.0)
-    return mon, out
+        confirmed |= mon.confirmed
+    return confirmed, out
 
 
 def _beyond(x: float, direction: float) -> float:
@@ -77,14 +82,14 @@ def test_range_edges(name: str) -> None:
     lo, hi, _, _, _ = SPEC[name]
     long = 5 * CAL.range_ticks
     for edge in (lo, hi):
-        mon, _ = _held(name, edge, long)
-        assert not mon.latched & RANGE, f"{name} = {edge!r} (at the valid edge) latched"
+        confirmed, _ = _held(name, edge, long)
+        assert not confirmed & RANGE, f"{name} = {edge!r} (at the valid edge) confirmed"
     for edge, direction in ((lo, -1.0), (hi, 1.0)):
         value = _beyond(edge, direction)
-        mon, _ = _held(name, value, CAL.range_ticks - 1)
-        assert not mon.latched & RANGE, f"{name} = {value!r} latched before the debounce"
-        mon, _ = _held(name, value, CAL.range_ticks)
-        assert mon.latched & RANGE, f"{name} = {value!r} (beyond the valid edge) did not latch"
+        confirmed, _ = _held(name, value, CAL.range_ticks - 1)
+        assert not confirmed & RANGE, f"{name} = {value!r} confirmed before the debounce"
+        confirmed, _ = _held(name, value, CAL.range_ticks)
+        assert confirmed & RANGE, f"{name} = {value!r} (beyond the valid edge) not confirmed"
 
 
 @pytest.mark.parametrize("name", sorted(SPEC))
@@ -98,20 +103,20 @@ def test_values_beyond_nominal_reach_the_control_laws_clamped(name: str) -> None
 @pytest.mark.parametrize("name", sorted(SPEC))
 def test_a_channel_missing_from_the_start_reads_as_its_default(name: str) -> None:
     default = SPEC[name][4]
-    mon, out = _held(name, math.nan, 1)
+    confirmed, out = _held(name, math.nan, 1)
     assert getattr(out, name) == default
-    assert not mon.latched  # one tick: within the missing debounce
+    assert not confirmed  # one tick: within the missing debounce
 
 
 @pytest.mark.parametrize("gear", [-1, CAL.n_gears + 1])
 def test_a_gear_outside_neutral_to_top_is_out_of_range(gear: int) -> None:
-    mon, out = _held("gear", gear, CAL.range_ticks - 1)
-    assert not mon.latched & RANGE
-    mon, out = _held("gear", gear, CAL.range_ticks)
-    assert mon.latched & RANGE
+    confirmed, out = _held("gear", gear, CAL.range_ticks - 1)
+    assert not confirmed & RANGE
+    confirmed, out = _held("gear", gear, CAL.range_ticks)
+    assert confirmed & RANGE
     assert out.gear == 0  # the last valid gear (none yet: neutral)
-    mon, _ = _held("gear", CAL.n_gears, 5 * CAL.range_ticks)
-    assert not mon.latched
+    confirmed, _ = _held("gear", CAL.n_gears, 5 * CAL.range_ticks)
+    assert not confirmed
 
 
 IMPLAUSIBLE = int(Fault.SENSOR_IMPLAUSIBLE)
@@ -131,23 +136,22 @@ def test_no_rate_check_across_a_sample_out_of_range() -> None:
     assert mon.pending & IMPLAUSIBLE
 
 
-def _frozen_ticks(accel: float, brake: float, n: int) -> FaultMonitor:
+def _frozen_confirmed(accel: float, brake: float, n: int) -> int:
     mon = FaultMonitor(CAL)
     frame = dataclasses.replace(
         NOMINAL, vehicle_speed_mps=5.0, accel_pedal=accel, brake_pedal=brake
     )
+    confirmed = 0
     for _ in range(n):
         mon.step(frame, 0.0)
-    return mon
+        confirmed |= mon.confirmed
+    return confirmed
 
 
-@pytest.mark.parametrize(("accel", "brake"), [(0.1, 0.0), (0.0, 0.1)])
-def test_a_frozen_speed_latches_with_either_pedal_pressed(accel: float, brake: float) -> None:
-    assert not _frozen_ticks(accel, brake, CAL.frozen_ticks - 1).latched & FROZEN
-    assert _frozen_ticks(accel, brake, CAL.frozen_ticks).latched & FROZEN
-
-
-@pytest.mark.parametrize(("accel", "brake"), [(0.099, 0.0), (0.0, 0.099), (0.0, 0.0)])
-def test_a_steady_speed_while_coasting_is_not_frozen(accel: float, brake: float) -> None:
-    # coasting at constant speed is plausible: the check needs a pedal at 0.1 or more
-    assert not _frozen_ticks(accel, brake, 3 * CAL.frozen_ticks).latched & FROZEN
+# A stuck speed signal is confirmed only with a moving witness (the carrier, C0 locked): held by
+# tests/controller_tests/test_fault_reaction.py. A steady speed with nothing showing it moving,
+# whatever the pedals, is a steady speed (issue 12: a cruise at the engine's speed limit on a grade
+# read bit-identical for a second and was taken for frozen).
+@pytest.mark.parametrize(("accel", "brake"), [(0.5, 0.0), (0.0, 0.5), (0.099, 0.0), (0.0, 0.0)])
+def test_a_steady_speed_without_a_moving_witness_is_not_frozen(accel: float, brake: float) -> None:
+    assert not _frozen_confirmed(accel, brake, 3 * CAL.frozen_ticks) & FROZEN

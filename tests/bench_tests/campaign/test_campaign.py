@@ -49,12 +49,9 @@ def test_ci_subset_is_deterministic_across_processes(
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "today's controller (issue 12 items 1-2 pending; measured at main a7091dd): 8 of the 20 "
-        "fail: trip-12-0000 faults_latched (CLUTCH_C1_NO_LOCK at 18.4 s in a +4 % creep, then "
-        "rolls back in LIMP_HOME), 0005 and 0015 faults_latched (CLUTCH_C1_NO_LOCK, "
-        "SENSOR_FROZEN), 0012 faults_latched (ENGINE_NO_FIRE), 0007 and 0018 "
-        "invariant_violations (reverse_motion at launch on a grade), 0003 engine_starts_per_km, "
-        "0002 distance_dev_pct"
+        "issue 12's controller fixes integrated (at a7091dd 8 of the 20 failed): 1 of the 20 "
+        "fails, trip-12-0002 distance_dev_pct 1.08 % (bound 1 %; four hops to 18-21 km/h on up to "
+        "+7.7 %, empty bus, accumulator full at the start); every other property holds on all 20"
     ),
 )
 def test_ci_subset_passes_every_property(

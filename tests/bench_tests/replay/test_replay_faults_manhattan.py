@@ -1,7 +1,8 @@
 """Issue 5, acceptance 6: faults injected into the controller's inputs inside the bench's closed
 loop on Manhattan are detected within the calibration's debounce time and drive limp home
 (C2 open, P/M at zero, engine drive only), with no invariant violation from the onset on
-(before it, the run is the fault-free one, whose own violations are the bench's business).
+(before it, the run is the fault-free one, whose own violations are the bench's business);
+issue 12: and they recover as docs/faults.md says (a missing signal heals once valid again).
 
 Windows are chosen from a fault-free reference run, where each fault's detection is possible
 (the frozen-pressure check needs the P/M displacing with C2 locked, for example), and before the
@@ -24,6 +25,7 @@ from bench.metrics import invariant_violations
 from bench.replay.closed_loop_faults import run_with_faults
 from bench.replay.inject import parse_injection
 from bench.runlog import Channel, RunLog
+from controller.modes import Fault, Mode
 
 pytestmark = [pytest.mark.slow, pytest.mark.shared]
 
@@ -114,18 +116,38 @@ def test_injected_fault_is_detected_within_debounce_and_drives_limp_home(
     assert o["new_faults"] == [fault]
     # Within the debounce time the calibration states (to a float rounding of the tick time).
     assert o["latency_s"] <= debounce_s + 1e-9, (o["latency_s"], debounce_s)
-    # The documented response: limp home at once, and it stays (latched until key-off).
+    # The documented response (docs/faults.md): limp home at once, for as long as the fault's
+    # condition lasts and its heal time after; then, healed, back to driving.
     assert o["mode_at_detection"] == "LIMP_HOME"
     log = fr.log
+    dt = log.dt_s
     k = int(np.searchsorted(log.time_s, o["detected_at_s"] - 1e-9))
     k0 = int(np.searchsorted(log.time_s, inj.start_s - 1e-9))
-    mode = log["diag.mode"][k:]
-    assert (mode == 11).all()
-    assert (log["command.c2_capacity_cmd"][k:] == 0.0).all()
-    assert (log["command.pm_displacement_cmd"][k:] == 0.0).all()
-    assert not log["diag.fault_codes"][: round(inj.start_s / log.dt_s)].any()
+    k_end = int(np.searchsorted(log.time_s, inj.end_s - 1e-9))
+    mode = log["diag.mode"]
+    bit = int(getattr(Fault, fault))
+    limp = mode[k:] == Mode.LIMP_HOME
+    n_limp = int(np.argmin(limp)) if not limp.all() else limp.size  # the first stretch
+    assert k + n_limp >= k_end, "left limp home while the fault was still injected"
+    stretch = slice(k, k + n_limp)
+    assert (log["command.c2_capacity_cmd"][stretch] == 0.0).all()
+    assert (log["command.pm_displacement_cmd"][stretch] == 0.0).all()
+    assert not log["diag.fault_codes"][: round(inj.start_s / dt)].any()
     # Engine drive only, and the bus still follows the trace; no invariant violated.
-    assert log["sensor.engine_running"][k + 200 :].all()
+    assert log["sensor.engine_running"][k + 200 : k + n_limp].all()
+    heal_s = reference["cal"].fault_reaction.sensor_heal_time_s
+    if fault == "SENSOR_MISSING":
+        # healable, and the signal is valid again after the window: healed within the heal
+        # time (plus the mode's dwell), the fault kept in the memory, nothing latched
+        k_heal = k_end + round((heal_s + 0.5) / dt)
+        assert k + n_limp <= k_heal, (k + n_limp, k_heal)
+        assert not log["diag.fault_codes"][k_heal:].any()
+        assert not log["diag.latched_faults"].any()
+        assert (log["diag.fault_memory"][k_heal:] & bit).all()
+    else:
+        # frozen pressure: healed only once the pressure is seen to move again; in limp home
+        # the P/M is idle, so it may stay confirmed: either way never latched by one occurrence
+        assert not log["diag.latched_faults"].any()
     # Up to the onset the run is the fault-free one; from the onset on, nothing is violated.
     after = {k: v for k, v in _invariants_from(log, k0, setup).items() if v}
     assert not after, (after, "whole run:", fr.metrics.invariant_detail)

@@ -58,7 +58,7 @@ def test_a_key_cycle_and_a_run_merge_to_the_known_answer(
     text = capsys.readouterr().out
     report = json.loads(out_json.read_text(encoding="utf-8"))
     tr = report["transitions"]
-    assert tr["declared"] == len(declared_edges()) == 82
+    assert tr["declared"] == len(declared_edges()) == 94
     assert tr["exercised"] == 3
     counts = {
         (r["trigger"], r["source"], r["dest"]): r["count"] for r in tr["counts"] if r["count"]
@@ -69,7 +69,7 @@ def test_a_key_cycle_and_a_run_merge_to_the_known_answer(
         ("engine_launch", "STANDSTILL", "ENGINE_DRIVE"): 3,
     }
     never = {(r["trigger"], r["source"]) for r in tr["never_exercised"]}
-    assert len(never) == 79
+    assert len(never) == 94 - 3
     assert ("key_switched_off", "ENGINE_DRIVE") in never
     assert "  key_switched_off: ENGINE_DRIVE -> OFF" in text
     # time per mode: 10 ticks standstill, 5 off (0.01 s each), plus the run's
@@ -78,12 +78,12 @@ def test_a_key_cycle_and_a_run_merge_to_the_known_answer(
     assert times["OFF"]["time_s"] == pytest.approx(0.05)
     assert times["ENGINE_DRIVE"]["share_pct"] == pytest.approx(100 * 6.0 / 8.15)
     # conditions (from the scenario only): key_on seen true (tick 1) and false (in OFF after
-    # the key off), key_off false (standing) and true; a fault never latched; hydraulic launch
+    # the key off), key_off false (standing) and true; no fault ever in force; hydraulic launch
     # never tried with the accelerator pressed
     cond = report["conditions"]["by_transition"]
     assert cond["key_switched_on"] == {"key_on": "shown"}
     assert cond["key_switched_off"] == {"key_off": "shown"}
-    assert cond["fault_to_limp_home"] == {"fault_latched": "never seen true (the row never fired)"}
+    assert cond["fault_to_limp_home"] == {"fault_active": "never seen true (the row never fired)"}
     assert cond["hydraulic_launch"]["accel_pressed"] == "the other conditions never held together"
     assert cond["engine_fired"]["engine_running"] == "row never evaluated"
     assert report["conditions"]["transitions_fully_shown"] == 2
