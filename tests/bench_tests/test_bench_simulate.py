@@ -293,9 +293,9 @@ def test_acceptance_on_reference_cycle(name: str) -> None:
 @pytest.mark.shared
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4 open: Manhattan regen recovery is 49.7 % (with the issue 11 losses), the "
-    "target is 60 %, about the plant's hindsight per-event ceiling for this braking "
-    "(benchmarks/regen_ceiling.py)",
+    reason="issue 4 open: Manhattan regen recovery is 50.5 % (issue 11 losses, issue 12 "
+    "controller), the target is 60 %, about the plant's hindsight per-event ceiling for this "
+    "braking (benchmarks/regen_ceiling.py)",
 )
 def test_manhattan_regen_recovery_target() -> None:
     """Issue 4, acceptance 2: at least 60 % of the wheel braking energy reaches the accumulator."""
