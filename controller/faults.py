@@ -171,7 +171,13 @@ class FaultMonitor:
             self._count[fault] = 0
 
     def step(self, f: SensorFrame, prev_x_cmd: float) -> SensorFrame:
-        """Check one raw frame, update debouncers, return a frame safe to compute with."""
+        """Check one raw frame, update debouncers, return a frame safe to compute with.
+
+        ``prev_x_cmd`` is last tick's P/M displacement command (fraction, -1..1), the
+        frozen-pressure check's evidence that the pressure must move. In order: sanitise the
+        float channels and the gear, debounce missing and out-of-range, check rates, frozen
+        signals and limits, remember this tick's trusted values.
+        """
         c = self._cal
         self.pending = 0
         self.confirmed = 0
@@ -189,49 +195,23 @@ class FaultMonitor:
             f.c1_pressure_pa,
             f.c2_pressure_pa,
         ]
-        missing = False
-        out_of_range = False
-        changed = False
         # channels off nominal this tick (clamped or substituted), and the subset missing or
         # outside their valid range (their value is unknown); lists only when there are any
         bad: tuple[int, ...] | list[int] = ()
         unknown: tuple[int, ...] | list[int] = ()
-        last = self._last
         if _all_nominal(*values):
             # the usual tick: every channel nominal, nothing to substitute or clamp
-            last[:] = values
+            self._last[:] = values
+            missing = out_of_range = changed = False
         else:
-            bad, unknown = [], []  # something is off nominal: the channel-by-channel path
-            for i, (_, lo, hi, nlo, nhi, _d) in enumerate(VALID_RANGES):
-                x = values[i]
-                if nlo <= x <= nhi:
-                    last[i] = x
-                    continue
-                bad.append(i)
-                if not isinstance(x, (int, float)) or not _is_finite(x):
-                    missing = True
-                    values[i] = last[i]
-                    changed = True
-                    unknown.append(i)
-                    continue
-                if not lo <= x <= hi:
-                    out_of_range = True
-                    unknown.append(i)
-                values[i] = nlo if x < nlo else nhi
-                last[i] = values[i]
-                changed = True
+            bad, unknown, missing, out_of_range = self._sanitise_channels(values)
+            changed = True  # something was off nominal, so something was clamped or replaced
         gear = f.gear
-        if not isinstance(gear, int) or isinstance(gear, bool):
-            if isinstance(gear, float) and _is_finite(gear) and gear == int(gear):
-                gear = int(gear)
-            else:
-                missing = True
-                gear = self._last_gear
-                changed = True
-        if not 0 <= gear <= c.n_gears:
-            out_of_range = True
-            gear = self._last_gear
-            changed = True
+        if type(gear) is not int or not 0 <= gear <= c.n_gears:  # the usual tick skips this
+            gear, gear_missing, gear_out_of_range, gear_changed = self._sanitise_gear(gear)
+            missing = missing or gear_missing
+            out_of_range = out_of_range or gear_out_of_range
+            changed = changed or gear_changed
         self._last_gear = gear
         self.substituted = unknown
         count = self._count
@@ -240,30 +220,115 @@ class FaultMonitor:
             self._debounce(_MISSING, missing, c.missing_ticks)
         if out_of_range or count[_OUT_OF_RANGE]:
             self._debounce(_OUT_OF_RANGE, out_of_range, c.range_ticks)
-
-        # rate plausibility on channels with a physical rate limit. A substituted or clamped
-        # value is no evidence of a rate or of freezing: skip those channels this tick.
-        prev = self._prev
-        v = values[_IDX_V]
-        pv = prev[_IDX_V]
-        we = values[_IDX_WE]
-        pwe = prev[_IDX_WE]
-        pa = values[_IDX_P]
-        pp = prev[_IDX_P]
-        implausible = (
-            (pv is not None and _IDX_V not in bad and abs(v - pv) > c.max_dv_mps)
-            or (pwe is not None and _IDX_WE not in bad and abs(we - pwe) > c.max_dw_engine_radps)
-            or (pp is not None and _IDX_P not in bad and abs(pa - pp) > c.max_dp_pa)
-        )
+        implausible = self._rates_implausible(values, bad)
         if implausible or count[_IMPLAUSIBLE]:
             self._debounce(_IMPLAUSIBLE, implausible, c.implausible_ticks)
+        self._check_frozen(f, values, bad, gear, prev_x_cmd)
+        self._check_limits(values)
+        if bad:
+            nxt: list[float | None] = list(values)
+            for i in bad:
+                nxt[i] = None
+            self._prev = nxt
+        else:
+            self._prev = values  # type: ignore[assignment]
+        if not changed:
+            return f
+        return _sanitised_frame(f, values, gear)
 
-        # frozen: a signal that stays within its tolerance for frozen_ticks samples although
-        # the physics says it must move (docs/faults.md states the quantisation assumed)
+    def _sanitise_channels(self, values: list[float]) -> tuple[list[int], list[int], bool, bool]:
+        """The channel-by-channel path, for a tick with some channel off its nominal range.
+
+        Replaces in ``values`` a missing channel (NaN, inf, not a number) by its last valid
+        value and clamps an off-nominal one to its nominal range (units as in VALID_RANGES).
+        Returns (off-nominal channel indices, the subset whose value is unknown: missing or
+        outside the valid range, any missing, any out of valid range).
+        """
+        last = self._last
+        bad: list[int] = []
+        unknown: list[int] = []
+        missing = False
+        out_of_range = False
+        for i, (_, lo, hi, nlo, nhi, _d) in enumerate(VALID_RANGES):
+            x = values[i]
+            if nlo <= x <= nhi:
+                last[i] = x
+                continue
+            bad.append(i)
+            if not isinstance(x, (int, float)) or not _is_finite(x):
+                missing = True
+                values[i] = last[i]
+                unknown.append(i)
+                continue
+            if not lo <= x <= hi:
+                out_of_range = True
+                unknown.append(i)
+            values[i] = nlo if x < nlo else nhi
+            last[i] = values[i]
+        return bad, unknown, missing, out_of_range
+
+    def _sanitise_gear(self, gear: Any) -> tuple[int, bool, bool, bool]:
+        """The gear check, for a gear that is not a plain ``int`` in 0..n_gears.
+
+        A whole float is taken as that gear; anything else not an integer is missing, a gear
+        outside 0..n_gears out of range, and both are replaced by the last good gear. Returns
+        (gear, missing, out of range, replaced).
+        """
+        missing = out_of_range = changed = False
+        if not isinstance(gear, int) or isinstance(gear, bool):
+            if isinstance(gear, float) and _is_finite(gear) and gear == int(gear):
+                gear = int(gear)
+            else:
+                missing = True
+                gear = self._last_gear
+                changed = True
+        if not 0 <= gear <= self._cal.n_gears:
+            out_of_range = True
+            gear = self._last_gear
+            changed = True
+        return gear, missing, out_of_range, changed
+
+    def _rates_implausible(self, values: list[float], bad: tuple[int, ...] | list[int]) -> bool:
+        """Whether vehicle speed (m/s), engine speed (rad/s) or accumulator pressure (Pa)
+        changed since last tick by more than physics allows in one tick. A substituted or
+        clamped value (this tick or last) is no evidence of a rate: those channels are
+        skipped."""
+        c = self._cal
+        prev = self._prev
+        pv = prev[_IDX_V]
+        pwe = prev[_IDX_WE]
+        pp = prev[_IDX_P]
+        return (
+            (pv is not None and _IDX_V not in bad and abs(values[_IDX_V] - pv) > c.max_dv_mps)
+            or (
+                pwe is not None
+                and _IDX_WE not in bad
+                and abs(values[_IDX_WE] - pwe) > c.max_dw_engine_radps
+            )
+            or (pp is not None and _IDX_P not in bad and abs(values[_IDX_P] - pp) > c.max_dp_pa)
+        )
+
+    def _check_frozen(
+        self,
+        f: SensorFrame,
+        values: list[float],
+        bad: tuple[int, ...] | list[int],
+        gear: int,
+        prev_x_cmd: float,
+    ) -> None:
+        """Frozen signals: a channel that stays within its tolerance for ``frozen_ticks``
+        samples although the physics says it must move (docs/faults.md states the quantisation
+        assumed). The vehicle speed (m/s) needs the carrier as witness that the bus's speed
+        moved (C0 locked, same gear); the accumulator pressure (Pa) must move while the P/M
+        displaces (``prev_x_cmd``, fraction) with C2 locked and its shaft turning (> 10 rad/s).
+        Sets SENSOR_FROZEN in ``pending`` and ``confirmed`` while either is held frozen."""
+        c = self._cal
+        prev = self._prev
+        v = values[_IDX_V]
         fv = self._frozen_v
         ratio = c.overall_ratio(gear)
         if (
-            pv is not None
+            prev[_IDX_V] is not None
             and _IDX_V not in bad
             and _IDX_WC not in bad
             and v > c.frozen_min_mps
@@ -278,9 +343,10 @@ class FaultMonitor:
         else:
             fv.stop(None if _IDX_V in bad else v, c.frozen_tol_mps)
         self._last_gear_window = gear
+        pa = values[_IDX_P]
         fp = self._frozen_p
         if (
-            pp is not None
+            prev[_IDX_P] is not None
             and _IDX_P not in bad
             and f.c2_locked
             and abs(prev_x_cmd) >= c.frozen_min_x
@@ -295,40 +361,40 @@ class FaultMonitor:
             self.pending |= _FROZEN_BIT
             self.confirmed |= _FROZEN_BIT
 
-        over = pa > c.overpressure_pa
+    def _check_limits(self, values: list[float]) -> None:
+        """Debounce the limits: accumulator pressure above ``overpressure_pa`` (Pa) and
+        abs(P/M speed) above ``pm_overspeed_radps`` (rad/s)."""
+        c = self._cal
+        count = self._count
+        over = values[_IDX_P] > c.overpressure_pa
         if over or count[_OVERPRESSURE]:
             self._debounce(_OVERPRESSURE, over, c.overpressure_ticks)
         wpm = values[_IDX_WPM]
         overspeed = (wpm if wpm >= 0.0 else -wpm) > c.pm_overspeed_radps
         if overspeed or count[_OVERSPEED]:
             self._debounce(_OVERSPEED, overspeed, c.pm_overspeed_ticks)
-        if bad:
-            nxt: list[float | None] = list(values)
-            for i in bad:
-                nxt[i] = None
-            self._prev = nxt
-        else:
-            self._prev = values  # type: ignore[assignment]
 
-        if not changed:
-            return f
-        return SensorFrame(
-            values[0],
-            values[1],
-            values[2],
-            values[3],
-            values[4],
-            values[5],
-            values[6],
-            values[7],
-            values[8],
-            values[9],
-            values[10],
-            values[11],
-            bool(f.c0_locked),
-            bool(f.c1_locked),
-            bool(f.c2_locked),
-            bool(f.engine_running),
-            gear,
-            bool(f.key_on),
-        )
+
+def _sanitised_frame(f: SensorFrame, values: list[float], gear: int) -> SensorFrame:
+    """``f`` with its float channels replaced by ``values`` (VALID_RANGES order, SI units) and
+    its gear by ``gear``; flags as given."""
+    return SensorFrame(
+        values[0],
+        values[1],
+        values[2],
+        values[3],
+        values[4],
+        values[5],
+        values[6],
+        values[7],
+        values[8],
+        values[9],
+        values[10],
+        values[11],
+        bool(f.c0_locked),
+        bool(f.c1_locked),
+        bool(f.c2_locked),
+        bool(f.engine_running),
+        gear,
+        bool(f.key_on),
+    )
