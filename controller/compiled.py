@@ -10,8 +10,21 @@ from __future__ import annotations
 import math
 from bisect import bisect_right
 from dataclasses import dataclass
+from typing import Any
 
-from controller.calibration import Calibration
+from controller.calibration import (
+    Accumulator,
+    Braking,
+    Calibration,
+    Clutches,
+    Control,
+    EngineStart,
+    FaultReaction,
+    Faults,
+    Hydraulics,
+    Shift,
+    Vehicle,
+)
 
 RPM = math.pi / 30.0  # rad/s per rpm
 BAR = 1.0e5  # Pa per bar
@@ -52,6 +65,203 @@ def interp2(
 
 def _ticks(seconds: float, period_s: float) -> int:
     return max(0, round(seconds / period_s))
+
+
+# --- the conversion, one function per calibration section (SI units, tick counts) ---------
+
+
+def _vehicle_fields(v: Vehicle) -> dict[str, Any]:
+    """Vehicle knowledge: masses and inertias (kg, kg m^2), ratios, speeds (rad/s), torques (N m),
+    the engine's curves on its speed axis."""
+    r = v.wheel_radius_m
+    return dict(
+        mass_eq_kg=v.test_mass_kg + v.wheel_inertia_kgm2 / (r * r),
+        wheel_radius_m=r,
+        final_drive=v.final_drive_ratio,
+        gear_ratios=tuple(v.gear_ratios),
+        n_gears=len(v.gear_ratios),
+        eta_driveline=v.gearbox_efficiency * v.final_drive_efficiency,
+        beta=v.planetary_ratio,
+        k_pm_nm_per_pa=v.pm_displacement_cc * 1e-6 / (2.0 * math.pi),
+        pm_max_speed_radps=v.pm_max_speed_rpm * RPM,
+        pm_inertia_kgm2=v.pm_inertia_kgm2,
+        pm_lag_s=v.pm_displacement_lag_s,
+        engine_inertia_kgm2=v.engine_inertia_kgm2,
+        idle_radps=v.engine_idle_speed_rpm * RPM,
+        engine_max_radps=v.engine_max_speed_rpm * RPM,
+        firing_radps=v.engine_firing_speed_rpm * RPM,
+        stall_radps=v.engine_stall_speed_rpm * RPM,
+        breakaway_nm=v.engine_breakaway_torque_nm,
+        engine_axis_radps=tuple(x * RPM for x in v.engine_speed_axis_rpm),
+        wot_nm=tuple(v.engine_wot_torque_nm),
+        drag_nm=tuple(v.engine_drag_torque_nm),
+        reservoir_pa=v.reservoir_pressure_bar * BAR,
+        brake_max_nm=v.friction_brake_max_torque_nm,
+        c0_capacity_nm=v.c0_capacity_nm,
+    )
+
+
+def _strategy_fields(a: Accumulator, h: Hydraulics, dt: float) -> dict[str, Any]:
+    """Accumulator and strategy pressures (Pa), the hydraulic, start-stop and hybrid switches,
+    their speeds (m/s), torques (N m) and delays (ticks of ``dt`` s)."""
+    return dict(
+        p_min_pa=a.min_pressure_bar * BAR,
+        p_max_pa=a.max_pressure_bar * BAR,
+        p_motoring_off_pa=(a.min_pressure_bar + h.motoring_cutoff_margin_bar) * BAR,
+        p_pumping_off_pa=(a.max_pressure_bar - h.pumping_cutoff_margin_bar) * BAR,
+        p_restart_pa=h.restart_min_pressure_bar * BAR,
+        p_crank_pa=h.crank_min_pressure_bar * BAR,
+        p_launch_pa=h.launch_min_pressure_bar * BAR,
+        p_launch_exit_pa=h.launch_exit_pressure_bar * BAR,
+        hydraulics=h.enabled,
+        start_stop=h.enabled and h.start_stop_enabled,
+        # without hydraulics, start-stop stops the engine at standstill and the electric
+        # starter restarts it (the conventional start-stop bus)
+        starter_start_stop=h.start_stop_enabled and not h.enabled,
+        engine_stop_delay_ticks=_ticks(h.engine_stop_delay_s, dt),
+        hd_max_mps=h.hydraulic_drive_max_speed_kmh * KMH,
+        hd_enter_max_mps=(h.hydraulic_drive_max_speed_kmh - h.hydraulic_drive_speed_hysteresis_kmh)
+        * KMH,
+        hd_max_torque_fraction=h.hydraulic_drive_max_torque_fraction,
+        hd_enter_torque_fraction=h.hydraulic_drive_enter_torque_fraction,
+        crank_ring_nm=h.crank_ring_torque_nm,
+        dyn_start_throttle=h.dynamic_start_throttle,
+        hybrid=h.enabled and h.hybrid_enabled,
+        p_hybrid_enter_pa=h.hybrid_enter_pressure_bar * BAR,
+        p_hybrid_exit_pa=h.hybrid_exit_pressure_bar * BAR,
+        hybrid_min_mps=h.hybrid_min_speed_kmh * KMH,
+        hybrid_max_mps=h.hybrid_max_speed_kmh * KMH,
+        hybrid_max_engine_nm=h.hybrid_max_engine_torque_nm,
+    )
+
+
+def _pedal_fields(cal: Calibration, dt: float) -> dict[str, Any]:
+    """Pedal thresholds (fraction), standstill hold (N m, ticks), the pedal map (m/s, fraction ->
+    wheel N m) and the operating line (N m -> rad/s)."""
+    p = cal.pedals
+    return dict(
+        accel_on=p.accel_on,
+        accel_off=p.accel_off,
+        brake_on=p.brake_on,
+        brake_off=p.brake_off,
+        stop_mps=p.stop_speed_kmh * KMH,
+        hold_nm=p.standstill_hold_torque_nm,
+        launch_hold_nm=p.launch_hold_torque_nm,
+        launch_hold_ticks=_ticks(p.launch_hold_timeout_s, dt),
+        pm_speed_axis_mps=tuple(x * KMH for x in cal.pedal_map.speed_axis_kmh),
+        pm_pedal_axis=tuple(cal.pedal_map.pedal_axis),
+        pm_torque_nm=tuple(tuple(row) for row in cal.pedal_map.wheel_torque_nm),
+        ol_torque_nm=tuple(cal.operating_line.engine_torque_axis_nm),
+        ol_speed_radps=tuple(x * RPM for x in cal.operating_line.engine_speed_rpm),
+    )
+
+
+def _shift_fields(sh: Shift, dt: float) -> dict[str, Any]:
+    """Shift schedule speeds (m/s, rows as in the calibration), the gap between shifts (ticks) and
+    the P/M speed margin (fraction)."""
+    return dict(
+        up_mps=tuple((row[0] * KMH, row[1] * KMH) for row in sh.upshift_speed_kmh),
+        down_mps=tuple((row[0] * KMH, row[1] * KMH) for row in sh.downshift_speed_kmh),
+        regen_down_mps=tuple(x * KMH for x in sh.regen_downshift_speed_kmh),
+        shift_gap_ticks=_ticks(sh.min_time_between_shifts_s, dt),
+        pm_speed_margin=sh.pm_speed_margin,
+    )
+
+
+def _braking_fields(b: Braking, dt: float) -> dict[str, Any]:
+    """Braking: the pedal's deceleration table (m/s^2), tier intensities (fraction of g), speeds
+    (m/s), torques (N m), dwell (ticks) and the C1 open/relock speeds (rad/s)."""
+    return dict(
+        brake_pedal_axis=tuple(b.pedal_axis),
+        brake_decel_mps2=tuple(b.decel_mps2),
+        z1=b.z1,
+        z2=b.z2,
+        z_half_hyst=b.z_hysteresis / 2.0,
+        regen_min_mps=b.regen_min_speed_kmh * KMH,
+        regen_enter_mps=b.regen_enter_speed_kmh * KMH,
+        reaction_margin=b.reaction_margin,
+        min_regen_ring_nm=b.min_regen_ring_torque_nm,
+        tier_dwell_ticks=_ticks(b.min_dwell_s, dt),
+        high_tier_while_c1_locked=b.high_tier_while_c1_locked,
+        high_tier_while_c1_locked_min_mps=b.high_tier_while_c1_locked_min_speed_kmh * KMH,
+        c1_open_min_radps=b.c1_open_min_speed_rpm * RPM,
+        c1_relock_radps=b.c1_relock_speed_rpm * RPM,
+    )
+
+
+def _clutch_fields(c: Clutches, dt: float) -> dict[str, Any]:
+    """Clutch sequencing: slip tolerance and launch speed (rad/s), release pressure (Pa), timeouts
+    and dwell (ticks), launch gain and the coupled-below-idle torque (N m)."""
+    return dict(
+        slip_tol_radps=c.slip_tolerance_rpm * RPM,
+        lock_timeout_ticks=max(1, _ticks(c.lock_timeout_s, dt)),
+        release_pa=c.release_pressure_bar * BAR,
+        release_timeout_ticks=max(1, _ticks(c.release_timeout_s, dt)),
+        launch_radps=c.launch_engine_speed_rpm * RPM,
+        launch_gain=c.launch_torque_gain,
+        mode_dwell_ticks=_ticks(c.min_mode_dwell_s, dt),
+        coupled_min_nm=c.coupled_below_idle_min_torque_nm,
+    )
+
+
+def _control_fields(ct: Control) -> dict[str, Any]:
+    """Control-law gains: bandwidths (rad/s), displacement limits (fraction), integral gain, hybrid
+    speed gain (N m per rad/s)."""
+    return dict(
+        pm_bw=ct.pm_speed_bandwidth_radps,
+        engine_bw=ct.engine_speed_bandwidth_radps,
+        sync_x_max=ct.sync_max_displacement,
+        pm_loss_x=ct.pm_loss_feedforward,
+        pm_ki=ct.pm_speed_integral_gain,
+        hybrid_gain=ct.hybrid_speed_gain_nm_per_radps,
+    )
+
+
+def _engine_start_fields(es: EngineStart, dt: float) -> dict[str, Any]:
+    """Engine start: crank timeout and retry pause (ticks), attempts, starter speed limit
+    (rad/s)."""
+    return dict(
+        crank_timeout_ticks=max(1, _ticks(es.crank_timeout_s, dt)),
+        max_attempts=es.max_attempts,
+        retry_pause_ticks=_ticks(es.retry_pause_s, dt),
+        starter_limit_radps=es.starter_speed_limit_rpm * RPM,
+    )
+
+
+def _fault_fields(f: Faults, dt: float) -> dict[str, Any]:
+    """Fault detection: debounces (ticks), limits (Pa, rad/s), per-tick rate limits (m/s, rad/s, Pa
+    per tick of ``dt`` s) and the frozen-signal windows and tolerances (m/s, Pa, fraction)."""
+    return dict(
+        range_ticks=max(1, _ticks(f.range_debounce_s, dt)),
+        missing_ticks=max(1, _ticks(f.missing_debounce_s, dt)),
+        frozen_ticks=max(2, _ticks(f.frozen_time_s, dt)),
+        implausible_ticks=max(1, _ticks(f.implausible_debounce_s, dt)),
+        overpressure_pa=f.overpressure_bar * BAR,
+        overpressure_ticks=max(1, _ticks(f.overpressure_debounce_s, dt)),
+        pm_overspeed_radps=f.pm_overspeed_rpm * RPM,
+        pm_overspeed_ticks=max(1, _ticks(f.pm_overspeed_debounce_s, dt)),
+        max_dv_mps=f.max_vehicle_accel_mps2 * dt,
+        max_dw_engine_radps=f.max_engine_accel_radps2 * dt,
+        max_dp_pa=f.max_pressure_rate_bar_per_s * BAR * dt,
+        frozen_min_mps=f.frozen_min_speed_kmh * KMH,
+        frozen_min_x=f.frozen_min_displacement,
+        frozen_tol_mps=f.frozen_speed_tolerance_kmh * KMH,
+        frozen_evidence_mps=f.frozen_speed_evidence_kmh * KMH,
+        frozen_tol_pa=f.frozen_pressure_tolerance_bar * BAR,
+    )
+
+
+def _fault_reaction_fields(fr: FaultReaction, dt: float) -> dict[str, Any]:
+    """Fault reaction: clutch retries, back-off, degrade and heal times (ticks), latch
+    occurrences."""
+    return dict(
+        clutch_retries=fr.clutch_retries,
+        clutch_backoff_ticks=_ticks(fr.clutch_retry_backoff_s, dt),
+        degrade_ticks=_ticks(fr.degrade_time_s, dt),
+        clutch_latch_occurrences=fr.clutch_latch_occurrences,
+        heal_ticks=max(1, _ticks(fr.sensor_heal_time_s, dt)),
+        sensor_latch_occurrences=fr.sensor_latch_occurrences,
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -192,139 +402,21 @@ class CompiledCalibration:
 
     @classmethod
     def from_calibration(cls, cal: Calibration) -> CompiledCalibration:
+        """Convert a validated calibration: one group of fields per calibration section."""
         dt = cal.timing.period_s
-        v, a, h, b = cal.vehicle, cal.accumulator, cal.hydraulics, cal.braking
-        c, ct, es, f, sh = cal.clutches, cal.control, cal.engine_start, cal.faults, cal.shift
-        p = cal.pedals
-        fr = cal.fault_reaction
-        r = v.wheel_radius_m
         return cls(
             source=cal,
             dt_s=dt,
-            mass_eq_kg=v.test_mass_kg + v.wheel_inertia_kgm2 / (r * r),
-            wheel_radius_m=r,
-            final_drive=v.final_drive_ratio,
-            gear_ratios=tuple(v.gear_ratios),
-            n_gears=len(v.gear_ratios),
-            eta_driveline=v.gearbox_efficiency * v.final_drive_efficiency,
-            beta=v.planetary_ratio,
-            k_pm_nm_per_pa=v.pm_displacement_cc * 1e-6 / (2.0 * math.pi),
-            pm_max_speed_radps=v.pm_max_speed_rpm * RPM,
-            pm_inertia_kgm2=v.pm_inertia_kgm2,
-            pm_lag_s=v.pm_displacement_lag_s,
-            engine_inertia_kgm2=v.engine_inertia_kgm2,
-            idle_radps=v.engine_idle_speed_rpm * RPM,
-            engine_max_radps=v.engine_max_speed_rpm * RPM,
-            firing_radps=v.engine_firing_speed_rpm * RPM,
-            stall_radps=v.engine_stall_speed_rpm * RPM,
-            breakaway_nm=v.engine_breakaway_torque_nm,
-            engine_axis_radps=tuple(x * RPM for x in v.engine_speed_axis_rpm),
-            wot_nm=tuple(v.engine_wot_torque_nm),
-            drag_nm=tuple(v.engine_drag_torque_nm),
-            reservoir_pa=v.reservoir_pressure_bar * BAR,
-            brake_max_nm=v.friction_brake_max_torque_nm,
-            c0_capacity_nm=v.c0_capacity_nm,
-            p_min_pa=a.min_pressure_bar * BAR,
-            p_max_pa=a.max_pressure_bar * BAR,
-            p_motoring_off_pa=(a.min_pressure_bar + h.motoring_cutoff_margin_bar) * BAR,
-            p_pumping_off_pa=(a.max_pressure_bar - h.pumping_cutoff_margin_bar) * BAR,
-            p_restart_pa=h.restart_min_pressure_bar * BAR,
-            p_crank_pa=h.crank_min_pressure_bar * BAR,
-            p_launch_pa=h.launch_min_pressure_bar * BAR,
-            p_launch_exit_pa=h.launch_exit_pressure_bar * BAR,
-            hydraulics=h.enabled,
-            start_stop=h.enabled and h.start_stop_enabled,
-            # without hydraulics, start-stop stops the engine at standstill and the electric
-            # starter restarts it (the conventional start-stop bus)
-            starter_start_stop=h.start_stop_enabled and not h.enabled,
-            engine_stop_delay_ticks=_ticks(h.engine_stop_delay_s, dt),
-            hd_max_mps=h.hydraulic_drive_max_speed_kmh * KMH,
-            hd_enter_max_mps=(
-                h.hydraulic_drive_max_speed_kmh - h.hydraulic_drive_speed_hysteresis_kmh
-            )
-            * KMH,
-            hd_max_torque_fraction=h.hydraulic_drive_max_torque_fraction,
-            hd_enter_torque_fraction=h.hydraulic_drive_enter_torque_fraction,
-            crank_ring_nm=h.crank_ring_torque_nm,
-            dyn_start_throttle=h.dynamic_start_throttle,
-            hybrid=h.enabled and h.hybrid_enabled,
-            p_hybrid_enter_pa=h.hybrid_enter_pressure_bar * BAR,
-            p_hybrid_exit_pa=h.hybrid_exit_pressure_bar * BAR,
-            hybrid_min_mps=h.hybrid_min_speed_kmh * KMH,
-            hybrid_max_mps=h.hybrid_max_speed_kmh * KMH,
-            hybrid_max_engine_nm=h.hybrid_max_engine_torque_nm,
-            accel_on=p.accel_on,
-            accel_off=p.accel_off,
-            brake_on=p.brake_on,
-            brake_off=p.brake_off,
-            stop_mps=p.stop_speed_kmh * KMH,
-            hold_nm=p.standstill_hold_torque_nm,
-            launch_hold_nm=p.launch_hold_torque_nm,
-            launch_hold_ticks=_ticks(p.launch_hold_timeout_s, dt),
-            pm_speed_axis_mps=tuple(x * KMH for x in cal.pedal_map.speed_axis_kmh),
-            pm_pedal_axis=tuple(cal.pedal_map.pedal_axis),
-            pm_torque_nm=tuple(tuple(row) for row in cal.pedal_map.wheel_torque_nm),
-            ol_torque_nm=tuple(cal.operating_line.engine_torque_axis_nm),
-            ol_speed_radps=tuple(x * RPM for x in cal.operating_line.engine_speed_rpm),
-            up_mps=tuple((row[0] * KMH, row[1] * KMH) for row in sh.upshift_speed_kmh),
-            down_mps=tuple((row[0] * KMH, row[1] * KMH) for row in sh.downshift_speed_kmh),
-            regen_down_mps=tuple(x * KMH for x in sh.regen_downshift_speed_kmh),
-            shift_gap_ticks=_ticks(sh.min_time_between_shifts_s, dt),
-            pm_speed_margin=sh.pm_speed_margin,
-            brake_pedal_axis=tuple(b.pedal_axis),
-            brake_decel_mps2=tuple(b.decel_mps2),
-            z1=b.z1,
-            z2=b.z2,
-            z_half_hyst=b.z_hysteresis / 2.0,
-            regen_min_mps=b.regen_min_speed_kmh * KMH,
-            regen_enter_mps=b.regen_enter_speed_kmh * KMH,
-            reaction_margin=b.reaction_margin,
-            min_regen_ring_nm=b.min_regen_ring_torque_nm,
-            tier_dwell_ticks=_ticks(b.min_dwell_s, dt),
-            high_tier_while_c1_locked=b.high_tier_while_c1_locked,
-            high_tier_while_c1_locked_min_mps=b.high_tier_while_c1_locked_min_speed_kmh * KMH,
-            c1_open_min_radps=b.c1_open_min_speed_rpm * RPM,
-            c1_relock_radps=b.c1_relock_speed_rpm * RPM,
-            slip_tol_radps=c.slip_tolerance_rpm * RPM,
-            lock_timeout_ticks=max(1, _ticks(c.lock_timeout_s, dt)),
-            release_pa=c.release_pressure_bar * BAR,
-            release_timeout_ticks=max(1, _ticks(c.release_timeout_s, dt)),
-            launch_radps=c.launch_engine_speed_rpm * RPM,
-            launch_gain=c.launch_torque_gain,
-            mode_dwell_ticks=_ticks(c.min_mode_dwell_s, dt),
-            coupled_min_nm=c.coupled_below_idle_min_torque_nm,
-            pm_bw=ct.pm_speed_bandwidth_radps,
-            engine_bw=ct.engine_speed_bandwidth_radps,
-            sync_x_max=ct.sync_max_displacement,
-            pm_loss_x=ct.pm_loss_feedforward,
-            pm_ki=ct.pm_speed_integral_gain,
-            hybrid_gain=ct.hybrid_speed_gain_nm_per_radps,
-            crank_timeout_ticks=max(1, _ticks(es.crank_timeout_s, dt)),
-            max_attempts=es.max_attempts,
-            retry_pause_ticks=_ticks(es.retry_pause_s, dt),
-            starter_limit_radps=es.starter_speed_limit_rpm * RPM,
-            range_ticks=max(1, _ticks(f.range_debounce_s, dt)),
-            missing_ticks=max(1, _ticks(f.missing_debounce_s, dt)),
-            frozen_ticks=max(2, _ticks(f.frozen_time_s, dt)),
-            implausible_ticks=max(1, _ticks(f.implausible_debounce_s, dt)),
-            overpressure_pa=f.overpressure_bar * BAR,
-            overpressure_ticks=max(1, _ticks(f.overpressure_debounce_s, dt)),
-            pm_overspeed_radps=f.pm_overspeed_rpm * RPM,
-            pm_overspeed_ticks=max(1, _ticks(f.pm_overspeed_debounce_s, dt)),
-            max_dv_mps=f.max_vehicle_accel_mps2 * dt,
-            max_dw_engine_radps=f.max_engine_accel_radps2 * dt,
-            max_dp_pa=f.max_pressure_rate_bar_per_s * BAR * dt,
-            frozen_min_mps=f.frozen_min_speed_kmh * KMH,
-            frozen_min_x=f.frozen_min_displacement,
-            frozen_tol_mps=f.frozen_speed_tolerance_kmh * KMH,
-            frozen_evidence_mps=f.frozen_speed_evidence_kmh * KMH,
-            frozen_tol_pa=f.frozen_pressure_tolerance_bar * BAR,
-            clutch_retries=fr.clutch_retries,
-            clutch_backoff_ticks=_ticks(fr.clutch_retry_backoff_s, dt),
-            degrade_ticks=_ticks(fr.degrade_time_s, dt),
-            clutch_latch_occurrences=fr.clutch_latch_occurrences,
-            heal_ticks=max(1, _ticks(fr.sensor_heal_time_s, dt)),
-            sensor_latch_occurrences=fr.sensor_latch_occurrences,
+            **_vehicle_fields(cal.vehicle),
+            **_strategy_fields(cal.accumulator, cal.hydraulics, dt),
+            **_pedal_fields(cal, dt),
+            **_shift_fields(cal.shift, dt),
+            **_braking_fields(cal.braking, dt),
+            **_clutch_fields(cal.clutches, dt),
+            **_control_fields(cal.control),
+            **_engine_start_fields(cal.engine_start, dt),
+            **_fault_fields(cal.faults, dt),
+            **_fault_reaction_fields(cal.fault_reaction, dt),
         )
 
     # --- small helpers used by guards and mode functions (plain floats) ----------------------
