@@ -99,20 +99,53 @@ class ClutchSequencer:
         faults: FaultMonitor,
         policy: FaultPolicy,
     ) -> None:
-        """One tick of sequencing towards ``targets`` (C0, C1, C2); see the class docstring."""
+        """One tick of sequencing towards ``targets`` (C0, C1, C2); see the class docstring.
+
+        Release first; while a release is under way, only clutches already applied stay
+        applied; otherwise synchronise, engage and confirm."""
         locked = (f.c0_locked, f.c1_locked, f.c2_locked)
-        pressure = (f.c0_pressure_pa, f.c1_pressure_pa, f.c2_pressure_pa)
         wc = f.carrier_speed_radps
         slip = (
             wc - d.w_gbin if d.ratio > 0.0 else 1.0e9,
             f.engine_speed_radps - wc,
             f.pm_speed_radps - f.ring_speed_radps,
         )
+        cmd = [0.0, 0.0, 0.0]
+        syncing = [False, False, False]
+        releasing = self._release(c, f, targets, locked, slip, cmd)
+        if releasing:
+            backing_off = False
+            prev = self.prev
+            for i in range(3):  # clutches already applied stay; nothing new is applied
+                if targets[i] is _ON and (locked[i] or prev[i] > 0.0):
+                    cmd[i] = 1.0
+        else:
+            backing_off = self._engage(c, targets, locked, slip, cmd, syncing, faults, policy)
+        self.cmd = cmd
+        self.syncing = syncing
+        self.releasing = releasing
+        self.sequenced = (
+            not releasing and not backing_off and not (syncing[0] or syncing[1] or syncing[2])
+        )
+
+    def _release(
+        self,
+        c: CompiledCalibration,
+        f: SensorFrame,
+        targets: tuple[Clutch, Clutch, Clutch],
+        locked: tuple[bool, bool, bool],
+        slip: tuple[float, float, float],
+        cmd: list[float],
+    ) -> bool:
+        """The release step: whether a clutch to release (OFF) still has pressure above
+        ``release_pa`` (Pa) or was commanded last tick, until ``release_timeout_ticks``. A HOLD
+        clutch that is locked, or applied and within the slip tolerance (rad/s), keeps its
+        command in ``cmd``. Sets ``phase`` to RELEASING while releasing, else ACTIVE."""
+        pressure = (f.c0_pressure_pa, f.c1_pressure_pa, f.c2_pressure_pa)
         tol = c.slip_tol_radps
         prev = self.prev
-        cmd = [0.0, 0.0, 0.0]
         releasing = False
-        phase = _S_ACTIVE
+        self.phase = _S_ACTIVE
         for i in range(3):
             want = targets[i]
             if want is _OFF:
@@ -125,70 +158,81 @@ class ClutchSequencer:
         if releasing:
             self.release_ticks += 1
             if self.release_ticks < c.release_timeout_ticks:
-                phase = _S_RELEASING
+                self.phase = _S_RELEASING
             else:
                 releasing = False  # released by time (fill lag elapsed); go on
         else:
             self.release_ticks = 0
-        syncing = [False, False, False]
+        return releasing
+
+    def _engage(
+        self,
+        c: CompiledCalibration,
+        targets: tuple[Clutch, Clutch, Clutch],
+        locked: tuple[bool, bool, bool],
+        slip: tuple[float, float, float],
+        cmd: list[float],
+        syncing: list[bool],
+        faults: FaultMonitor,
+        policy: FaultPolicy,
+    ) -> bool:
+        """Synchronise, engage and confirm each clutch the mode wants ON (nothing releasing).
+
+        Sets its command in ``cmd`` when locked, already applied, or within the slip tolerance
+        (rad/s) on trusted speeds, else marks it in ``syncing``; counts the lock timeout
+        (ticks) and asks the fault policy on expiry. Sets ``phase`` and returns whether a
+        clutch is held released for a retry back-off."""
+        tol = c.slip_tol_radps
+        prev = self.prev
+        wait = self.wait
+        backoff = self.backoff
         backing_off = False
-        if not releasing:
-            wait = self.wait
-            backoff = self.backoff
-            for i in range(3):
-                if targets[i] is not _ON:
-                    continue
-                if locked[i]:
-                    cmd[i] = 1.0
-                    wait[i] = 0
-                    policy.clutch_locked(i)
-                    continue
+        phase = _S_ACTIVE
+        for i in range(3):
+            if targets[i] is not _ON:
+                continue
+            if locked[i]:
+                cmd[i] = 1.0
+                wait[i] = 0
+                policy.clutch_locked(i)
+                continue
+            if backoff[i] > 0:
+                # retry back-off: held released, then synchronised afresh
+                backoff[i] -= 1
+                backing_off = True
+                phase = _S_CLUTCH_RETRY
+                continue
+            wait[i] += 1
+            if wait[i] > c.lock_timeout_ticks:
+                # not locked in time: the policy says retry (after a back-off), degrade
+                # or (at the n-th occurrence) latch
+                wait[i] = 0
+                backoff[i] = policy.clutch_timeout(i)
                 if backoff[i] > 0:
-                    # retry back-off: held released, then synchronised afresh
-                    backoff[i] -= 1
                     backing_off = True
                     phase = _S_CLUTCH_RETRY
                     continue
-                wait[i] += 1
-                if wait[i] > c.lock_timeout_ticks:
-                    # not locked in time: the policy says retry (after a back-off), degrade
-                    # or (at the n-th occurrence) latch
-                    wait[i] = 0
-                    backoff[i] = policy.clutch_timeout(i)
-                    if backoff[i] > 0:
-                        backing_off = True
-                        phase = _S_CLUTCH_RETRY
-                        continue
-                if prev[i] > 0.0:
-                    # applied already (engaged within tolerance, still filling, or slipping
-                    # after a torque peak or a gear change): keep the clamp, it re-locks by
-                    # itself; dropping a loaded clutch would let the engine race
-                    cmd[i] = 1.0
-                    if phase is _S_ACTIVE:
-                        phase = _S_ENGAGING
-                    continue
-                syncing[i] = True
-                # never newly apply a clutch on a slip computed from a speed that is missing or
-                # out of its valid range this tick: the real slip is unknown
-                if abs(slip[i]) <= tol and not (
-                    faults.substituted and _SLIP_CHANNELS[i].intersection(faults.substituted)
-                ):
-                    cmd[i] = 1.0
-                    if phase is _S_ACTIVE:
-                        phase = _S_ENGAGING
-                else:
-                    phase = _S_SYNCHRONISING
-        else:
-            for i in range(3):  # clutches already applied stay; nothing new is applied
-                if targets[i] is _ON and (locked[i] or prev[i] > 0.0):
-                    cmd[i] = 1.0
-        self.cmd = cmd
-        self.syncing = syncing
-        self.releasing = releasing
-        self.sequenced = (
-            not releasing and not backing_off and not (syncing[0] or syncing[1] or syncing[2])
-        )
+            if prev[i] > 0.0:
+                # applied already (engaged within tolerance, still filling, or slipping
+                # after a torque peak or a gear change): keep the clamp, it re-locks by
+                # itself; dropping a loaded clutch would let the engine race
+                cmd[i] = 1.0
+                if phase is _S_ACTIVE:
+                    phase = _S_ENGAGING
+                continue
+            syncing[i] = True
+            # never newly apply a clutch on a slip computed from a speed that is missing or
+            # out of its valid range this tick: the real slip is unknown
+            if abs(slip[i]) <= tol and not (
+                faults.substituted and _SLIP_CHANNELS[i].intersection(faults.substituted)
+            ):
+                cmd[i] = 1.0
+                if phase is _S_ACTIVE:
+                    phase = _S_ENGAGING
+            else:
+                phase = _S_SYNCHRONISING
         self.phase = phase
+        return backing_off
 
     def interlock(self) -> None:
         """Never an engage and a release in the same tick: hold back this tick's engagements."""
