@@ -104,7 +104,8 @@ class IdealActuators:
         return target
 
     def frame(self, inputs: Mapping[str, Any]) -> SensorFrame:
-        c = self.cal
+        """The next sensor frame: last tick's commands acted on, then the held ``inputs``
+        (SensorFrame fields, SI units) laid over what the stand-in computes."""
         cmd = self.cmd
         if cmd is not None:
             applied = [
@@ -114,22 +115,59 @@ class IdealActuators:
             ]
             self.locked = applied
             self.gear = cmd.requested_gear
-        # measured speed and pressure move at plausible rates (10 m/s^2, 1500 bar/s) and carry a
-        # little sensor noise, so that a held input is neither implausible nor frozen (the
-        # frozen-speed check needs a moving witness besides; the stand-in's carrier agrees)
-        self.tick += 1
-        dither = (1e-6 if self.tick % 2 else -1e-6) if inputs.get(SENSOR_NOISE, True) else 0.0
-        v = self._slew(self.v_mps, float(inputs.get("vehicle_speed_mps", 0.0)), 0.1)
-        self.v_mps = v
-        p = self._slew(self.p_pa, float(inputs.get("accumulator_pressure_pa", 250e5)), 15e5)
-        self.p_pa = p
+        v, p, dither = self._measured(inputs)
         gear = int(inputs.get("gear", self.gear))
         c0l, c1l, c2l = (
             bool(inputs.get("c0_locked", self.locked[0])),
             bool(inputs.get("c1_locked", self.locked[1])),
             bool(inputs.get("c2_locked", self.locked[2])),
         )
-        syncing = self.diag is not None and self.diag.sub_state == SubState.SYNCHRONISING
+        running = bool(inputs.get("engine_running", self._engine_fires(v, gear, c1l)))
+        self.running = running
+        we, wpm, wr, wc = self._shaft_speeds(v, gear, c0l, c1l, c2l, running)
+        values = {
+            "engine_speed_radps": we,
+            "pm_speed_radps": wpm,
+            "ring_speed_radps": wr,
+            "carrier_speed_radps": wc,
+            "c0_pressure_pa": (cmd.c0_capacity_cmd if cmd else 0.0) * CLUTCH_FULL_PA,
+            "c1_pressure_pa": (cmd.c1_capacity_cmd if cmd else 0.0) * CLUTCH_FULL_PA,
+            "c2_pressure_pa": (cmd.c2_capacity_cmd if cmd else 0.0) * CLUTCH_FULL_PA,
+            "c0_locked": c0l,
+            "c1_locked": c1l,
+            "c2_locked": c2l,
+            "engine_running": running,
+            "gear": gear,
+        }
+        merged = dict(DEFAULT_INPUTS)
+        merged.update(values)
+        merged.update(inputs)
+        merged["vehicle_speed_mps"] = v + dither if v > 0.0 else v
+        # +-0.1 bar: more than the frozen-pressure tolerance (frozen_pressure_tolerance_bar)
+        merged["accumulator_pressure_pa"] = p + 1e10 * dither  # +-1e4 Pa, 0 with the noise off
+        return SensorFrame(**{f.name: merged[f.name] for f in dataclasses.fields(SensorFrame)})
+
+    def _measured(self, inputs: Mapping[str, Any]) -> tuple[float, float, float]:
+        """The held vehicle speed (m/s) and accumulator pressure (Pa), slewed at plausible
+        rates (10 m/s^2, 1500 bar/s), and this tick's speed noise (m/s, +-1e-6, 0 with
+        ``sensor_noise = False``)."""
+        # measured speed and pressure move at plausible rates and carry a little sensor noise,
+        # so that a held input is neither implausible nor frozen (the frozen-speed check needs
+        # a moving witness besides; the stand-in's carrier agrees)
+        self.tick += 1
+        dither = (1e-6 if self.tick % 2 else -1e-6) if inputs.get(SENSOR_NOISE, True) else 0.0
+        v = self._slew(self.v_mps, float(inputs.get("vehicle_speed_mps", 0.0)), 0.1)
+        self.v_mps = v
+        p = self._slew(self.p_pa, float(inputs.get("accumulator_pressure_pa", 250e5)), 15e5)
+        self.p_pa = p
+        return v, p, dither
+
+    def _engine_fires(self, v: float, gear: int, c1l: bool) -> bool:
+        """Whether the engine runs after last tick's commands: stopped without fuel, running
+        once asked to start or turning at firing speed (free, or coupled through C1 at vehicle
+        speed ``v`` m/s in ``gear``), else as it was."""
+        c = self.cal
+        cmd = self.cmd
         running = self.running
         if cmd is not None:
             if not cmd.fuel_enable:
@@ -140,8 +178,16 @@ class IdealActuators:
                 or (c1l and v / c.wheel_radius_m * c.overall_ratio(gear) >= c.firing_radps)
             ):
                 running = True
-        running = bool(inputs.get("engine_running", running))
-        self.running = running
+        return running
+
+    def _shaft_speeds(
+        self, v: float, gear: int, c0l: bool, c1l: bool, c2l: bool, running: bool
+    ) -> tuple[float, float, float, float]:
+        """Engine, P/M, ring and carrier speeds (rad/s) from the vehicle speed (m/s), the gear
+        and the lock states (Willis equation for the coupler); a shaft being synchronised is
+        at its target already."""
+        c = self.cal
+        syncing = self.diag is not None and self.diag.sub_state == SubState.SYNCHRONISING
         w_gb = v / c.wheel_radius_m * c.overall_ratio(gear)
         # free engine (C1 open, or C0 open): idles when running, turns at firing speed while
         # cranked (starter or P/M), else stopped
@@ -167,27 +213,7 @@ class IdealActuators:
         wr = wc if c1l else ((1.0 + beta) * wc - we) / beta
         wpm = wr if (c2l or syncing) else 0.0
         self.engine_free_radps = we
-        values = {
-            "engine_speed_radps": we,
-            "pm_speed_radps": wpm,
-            "ring_speed_radps": wr,
-            "carrier_speed_radps": wc,
-            "c0_pressure_pa": (cmd.c0_capacity_cmd if cmd else 0.0) * CLUTCH_FULL_PA,
-            "c1_pressure_pa": (cmd.c1_capacity_cmd if cmd else 0.0) * CLUTCH_FULL_PA,
-            "c2_pressure_pa": (cmd.c2_capacity_cmd if cmd else 0.0) * CLUTCH_FULL_PA,
-            "c0_locked": c0l,
-            "c1_locked": c1l,
-            "c2_locked": c2l,
-            "engine_running": running,
-            "gear": gear,
-        }
-        merged = dict(DEFAULT_INPUTS)
-        merged.update(values)
-        merged.update(inputs)
-        merged["vehicle_speed_mps"] = v + dither if v > 0.0 else v
-        # +-0.1 bar: more than the frozen-pressure tolerance (frozen_pressure_tolerance_bar)
-        merged["accumulator_pressure_pa"] = p + 1e10 * dither  # +-1e4 Pa, 0 with the noise off
-        return SensorFrame(**{f.name: merged[f.name] for f in dataclasses.fields(SensorFrame)})
+        return we, wpm, wr, wc
 
     def answer(self, cmd: CommandFrame, diag: Diagnostics) -> None:
         self.cmd = cmd

@@ -424,58 +424,12 @@ def scenario_from_dict(
         spec = ScenarioSpec.model_validate(data)
     except ValidationError as err:
         raise ScenarioFileError(source, _format_errors(source, data, err)) from None
-    prefix: Scenario | None = None
-    if spec.start_from is not None:
-        prefix_path = (base_dir or Path(".")) / spec.start_from.scenario
-        if prefix_path.resolve() in chain:
-            raise ScenarioFileError(
-                source, [f"{source}: start_from.scenario: {prefix_path} starts from itself"]
-            )
-        try:
-            prefix = load_scenario_with_calibration(prefix_path, calibration, chain)[0]
-        except ScenarioFileError as exc:
-            raise ScenarioFileError(
-                source, [f"{source}: start_from.scenario: {p}" for p in exc.problems]
-            ) from None
-        if spec.start_from.through_step >= len(prefix.steps):
-            raise ScenarioFileError(
-                source,
-                [
-                    f"{source}: start_from.through_step = {spec.start_from.through_step}: "
-                    f"{prefix_path} has steps 0 to {len(prefix.steps) - 1}"
-                ],
-            )
-    if calibration is not None:
-        cal_ref = calibration
-    elif spec.calibration is not None:
-        cal_ref = spec.calibration
-        looks_like_path = cal_ref.endswith(".toml") or "/" in cal_ref or "\\" in cal_ref
-        if looks_like_path and base_dir is not None:
-            cal_ref = str((base_dir / cal_ref).resolve())
-    else:
-        cal_ref = prefix.calibration if prefix is not None else "baseline"
+    prefix = _start_from(spec, source, base_dir, calibration, chain)
+    cal_ref = _calibration_ref(spec, prefix, base_dir, calibration)
     overrides: dict[str, Any] = dict(prefix.overrides) if prefix is not None else {}
     _flatten("", spec.overrides, overrides)
-    try:
-        cal = load_calibration(cal_ref)
-        for path, value in overrides.items():
-            cal = set_by_path(cal, path, value)
-    except (CalibrationError, KeyError, IndexError, ValueError) as exc:
-        problems = exc.problems if isinstance(exc, CalibrationError) else [repr(exc)]
-        raise ScenarioFileError(
-            source, [f"{source}: calibration {cal_ref!r}: {p}" for p in problems]
-        ) from None
-    compiled = CompiledCalibration.from_calibration(cal)
-    steps = []
-    problems = []
-    for i, s in enumerate(spec.steps):
-        try:
-            steps.append(_step(s, compiled))
-        except ValueError as exc:
-            note = f" ({s.note})" if s.note else ""
-            problems.append(f"{source}: step {i}{note}: {exc}")
-    if problems:
-        raise ScenarioFileError(source, problems)
+    cal = _scenario_calibration(cal_ref, overrides, source)
+    steps = _steps(spec, CompiledCalibration.from_calibration(cal), source)
     if prefix is not None and spec.start_from is not None:
         name = Path(spec.start_from.scenario).name
         head = [
@@ -492,6 +446,85 @@ def scenario_from_dict(
         source=source,
     )
     return scenario, cal
+
+
+def _start_from(
+    spec: ScenarioSpec,
+    source: str,
+    base_dir: Path | None,
+    calibration: str | None,
+    chain: frozenset[Path],
+) -> Scenario | None:
+    """The scenario named by ``start_from`` (read relative to base_dir), or None without one;
+    a cycle, an unreadable file or a ``through_step`` past its end is a ScenarioFileError."""
+    if spec.start_from is None:
+        return None
+    prefix_path = (base_dir or Path(".")) / spec.start_from.scenario
+    if prefix_path.resolve() in chain:
+        raise ScenarioFileError(
+            source, [f"{source}: start_from.scenario: {prefix_path} starts from itself"]
+        )
+    try:
+        prefix = load_scenario_with_calibration(prefix_path, calibration, chain)[0]
+    except ScenarioFileError as exc:
+        raise ScenarioFileError(
+            source, [f"{source}: start_from.scenario: {p}" for p in exc.problems]
+        ) from None
+    if spec.start_from.through_step >= len(prefix.steps):
+        raise ScenarioFileError(
+            source,
+            [
+                f"{source}: start_from.through_step = {spec.start_from.through_step}: "
+                f"{prefix_path} has steps 0 to {len(prefix.steps) - 1}"
+            ],
+        )
+    return prefix
+
+
+def _calibration_ref(
+    spec: ScenarioSpec, prefix: Scenario | None, base_dir: Path | None, calibration: str | None
+) -> str:
+    """The calibration to run against: the one given, else the file's own (a path relative to
+    base_dir, or a shipped name), else the start_from scenario's, else ``baseline``."""
+    if calibration is not None:
+        return calibration
+    if spec.calibration is not None:
+        cal_ref = spec.calibration
+        looks_like_path = cal_ref.endswith(".toml") or "/" in cal_ref or "\\" in cal_ref
+        if looks_like_path and base_dir is not None:
+            cal_ref = str((base_dir / cal_ref).resolve())
+        return cal_ref
+    return prefix.calibration if prefix is not None else "baseline"
+
+
+def _scenario_calibration(cal_ref: str, overrides: dict[str, Any], source: str) -> Calibration:
+    """Load ``cal_ref`` and apply the overrides (dotted path -> value); a failure is a
+    ScenarioFileError naming the calibration."""
+    try:
+        cal = load_calibration(cal_ref)
+        for path, value in overrides.items():
+            cal = set_by_path(cal, path, value)
+    except (CalibrationError, KeyError, IndexError, ValueError) as exc:
+        problems = exc.problems if isinstance(exc, CalibrationError) else [repr(exc)]
+        raise ScenarioFileError(
+            source, [f"{source}: calibration {cal_ref!r}: {p}" for p in problems]
+        ) from None
+    return cal
+
+
+def _steps(spec: ScenarioSpec, compiled: CompiledCalibration, source: str) -> list[Step]:
+    """The file's steps in ticks and SI units; every bad step is reported, one line each."""
+    steps = []
+    problems = []
+    for i, s in enumerate(spec.steps):
+        try:
+            steps.append(_step(s, compiled))
+        except ValueError as exc:
+            note = f" ({s.note})" if s.note else ""
+            problems.append(f"{source}: step {i}{note}: {exc}")
+    if problems:
+        raise ScenarioFileError(source, problems)
+    return steps
 
 
 def load_scenario(path: str | Path, calibration: str | None = None) -> Scenario:
