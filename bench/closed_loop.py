@@ -358,6 +358,10 @@ def _run_ticks(
     ctl_step = controller.step
     plant_step = plant.step
     truth_row = plant.truth_row
+    # A plant that writes its truth record straight into the log's row (plant.fast.FastPlant)
+    # saves building and packing a 67-tuple per tick.
+    truth_into: Callable[[np.ndarray, int], None] | None = getattr(plant, "truth_into", None)
+    t_arr = rows.truth.array
     # Positional construction from getter tuples (layouts checked in _record_getters, at import).
     SF = fast_constructor(SensorFrame)
     PI = fast_constructor(PlantInputs)
@@ -392,7 +396,10 @@ def _run_ticks(
             s_pack(s_buf, k * s_w, acc, brk, *mv)
             c_pack(c_buf, k * c_w, *cmd_t)
             d_pack(d_buf, k * d_w, *diag_t)
-            t_pack(t_buf, k * t_w, *truth_row())
+            if truth_into is not None:
+                truth_into(t_arr, k)
+            else:
+                t_pack(t_buf, k * t_w, *truth_row())
             if extra_get is not None:
                 x_pack(x_buf, k * x_w, *extra_get(m))
             r_pack(r_buf, k * r_w, driver.force_n, driver.integrator_n)

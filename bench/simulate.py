@@ -279,6 +279,7 @@ def run_one(
     driver_params: DriverParams | None = None,
     wrap_controller: Callable[[Any], Any] | None = None,
     plant_reset: Mapping[str, Any] | None = None,
+    reference_plant: bool = False,
 ) -> RunOutcome:
     """One closed-loop run of ``setup.cycle`` with calibration ``cal``; wall time includes
     building plant, controller and driver, the loop, logging and the log's assembly.
@@ -286,14 +287,18 @@ def run_one(
     ``wrap_controller(controller)`` returns what the loop talks to instead of the supervisory
     controller itself (a fault injector, say: :mod:`bench.replay.closed_loop_faults`).
     ``plant_reset`` are keyword arguments of ``Plant.reset`` (initial accumulator pressure,
-    ambient temperature; default: mid-charge at 300 K)."""
+    ambient temperature; default: mid-charge at 300 K). The plant is the compiled
+    :class:`plant.fast.FastPlant`; ``reference_plant`` runs the pure-Python
+    :class:`plant.Plant` instead (bit-identical logs, ``tests/test_fast_plant.py``)."""
     import plant as plant_pkg
     from controller import SupervisoryController
     from controller.coverage import TransitionCounter
+    from plant import fast as plant_fast
 
     t0 = time.perf_counter()
     trace = resample(setup.cycle, setup.dt_s)
-    plant = plant_pkg.Plant(setup.params)
+    plant_cls = plant_pkg.Plant if reference_plant else plant_fast.FastPlant
+    plant = plant_cls(setup.params)
     m0 = plant.reset(**(plant_reset or {}))
     controller = SupervisoryController(cal)
     # called only when a transition fires: nothing on the per-tick path

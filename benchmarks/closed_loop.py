@@ -26,7 +26,6 @@ MANHATTAN = ROOT.parent / "shared" / "cycles" / "manhattan.csv"
 
 def main(argv: list[str] | None = None) -> int:
     from bench import cycles
-    from bench import simulate as sim
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycle", default=str(MANHATTAN), help="cycle file or built-in name")
@@ -42,21 +41,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     cycle = cycles.resolve_cycle(args.cycle, warn=False)
-    setup = sim.prepare(
-        cycle, calibration=args.calibration, dt_s=args.dt_ms / 1000.0, baseline=False
+    wall, cpu, outcome, shares, walls = measure(
+        cycle, args.dt_ms / 1000.0, args.calibration, args.repeat, breakdown=args.breakdown
     )
-    runs: list[tuple[float, float, Any, dict[str, float]]] = []
-    for _ in range(max(1, args.repeat)):
-        c0 = time.process_time()
-        shares: dict[str, float] = {}
-        if args.breakdown:
-            outcome, shares = _timed_run(setup)
-        else:
-            outcome = sim.run_one(setup, setup.calibration, "hybrid", setup.calibration_name)
-        runs.append((outcome.wall_time_s, time.process_time() - c0, outcome, shares))
-    runs.sort(key=lambda r: r[0])
-    wall, cpu, outcome, shares = runs[len(runs) // 2]  # the median run, all figures from it
-    walls = [r[0] for r in runs]
     ticks = outcome.loop.n_ticks
     sim_s = outcome.loop.simulated_s
     print(f"cycle            {cycle.name} ({sim_s:.0f} s simulated, dt {args.dt_ms:g} ms)")
@@ -88,14 +75,36 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _timed_run(setup: object) -> tuple[object, dict[str, float]]:
-    """run_one with plant.step and controller.step wrapped in timers."""
-    import controller as controller_pkg
-    import plant as plant_pkg
+def measure(
+    cycle: Any, dt_s: float, calibration: str, repeat: int, *, breakdown: bool = False
+) -> tuple[float, float, Any, dict[str, float], list[float]]:
+    """The median of ``repeat`` hybrid runs of ``cycle`` (no baseline, no file output):
+    (wall s, CPU s, outcome, per-part totals if ``breakdown``, every run's wall s)."""
     from bench import simulate as sim
 
-    acc = {"plant.step": 0.0, "plant.truth_row": 0.0, "controller.step": 0.0}
-    orig_plant, orig_ctl = plant_pkg.Plant, controller_pkg.SupervisoryController
+    setup = sim.prepare(cycle, calibration=calibration, dt_s=dt_s, baseline=False)
+    runs: list[tuple[float, float, Any, dict[str, float]]] = []
+    for _ in range(max(1, repeat)):
+        c0 = time.process_time()
+        shares: dict[str, float] = {}
+        if breakdown:
+            outcome, shares = _timed_run(setup)
+        else:
+            outcome = sim.run_one(setup, setup.calibration, "hybrid", setup.calibration_name)
+        runs.append((outcome.wall_time_s, time.process_time() - c0, outcome, shares))
+    runs.sort(key=lambda r: r[0])
+    wall, cpu, outcome, shares = runs[len(runs) // 2]  # the median run, all figures from it
+    return wall, cpu, outcome, shares, [r[0] for r in runs]
+
+
+def _timed_run(setup: object) -> tuple[object, dict[str, float]]:
+    """run_one with the plant's step and truth record and controller.step wrapped in timers."""
+    import controller as controller_pkg
+    from bench import simulate as sim
+    from plant import fast as plant_fast
+
+    acc = {"plant.step": 0.0, "plant.truth": 0.0, "controller.step": 0.0}
+    orig_plant, orig_ctl = plant_fast.FastPlant, controller_pkg.SupervisoryController
     pc = time.perf_counter
 
     class TimedPlant(orig_plant):  # type: ignore[misc, valid-type]
@@ -105,11 +114,10 @@ def _timed_run(setup: object) -> tuple[object, dict[str, float]]:
             acc["plant.step"] += pc() - t
             return r
 
-        def truth_row(self):  # type: ignore[no-untyped-def]
+        def truth_into(self, out, k):  # type: ignore[no-untyped-def]
             t = pc()
-            r = super().truth_row()
-            acc["plant.truth_row"] += pc() - t
-            return r
+            super().truth_into(out, k)
+            acc["plant.truth"] += pc() - t
 
     class TimedController(orig_ctl):  # type: ignore[misc, valid-type]
         def step(self, frame):  # type: ignore[no-untyped-def]
@@ -118,12 +126,12 @@ def _timed_run(setup: object) -> tuple[object, dict[str, float]]:
             acc["controller.step"] += pc() - t
             return r
 
-    plant_pkg.Plant = TimedPlant
+    plant_fast.FastPlant = TimedPlant  # type: ignore[misc]
     controller_pkg.SupervisoryController = TimedController
     try:
         out = sim.run_one(setup, setup.calibration, "hybrid", setup.calibration_name)  # type: ignore[attr-defined]
     finally:
-        plant_pkg.Plant, controller_pkg.SupervisoryController = orig_plant, orig_ctl
+        plant_fast.FastPlant, controller_pkg.SupervisoryController = orig_plant, orig_ctl  # type: ignore[misc]
     return out, acc
 
 

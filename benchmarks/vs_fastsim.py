@@ -1,0 +1,123 @@
+"""hhb's closed-loop real-time factor against FASTSim 3.1's, Manhattan at 10 ms, in one run.
+
+    ./run python benchmarks/vs_fastsim.py --fastsim-python VENV/bin/python [--repeat 3]
+
+hhb: ``benchmarks/closed_loop.py``'s measurement (the full loop: driver, controller, plant,
+logging; the hybrid run only, no baseline, no file output), the median of ``--repeat`` runs.
+FASTSim: ``../shared/tools/fastsim_anchor.py --dt 0.01 --no-history`` in the separate venv
+whose python ``--fastsim-python`` names (FASTSim is not a dependency of hhb), the median of its
+own ``--fastsim-runs`` runs after a warm-up. The two alternate (FASTSim, hhb, FASTSim) so that
+a change of the machine's load between them shows as a spread of FASTSim's two figures;
+the ratio uses their mean. Issue 14's target: ratio >= 0.5 (the project's goal 1.0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+MANHATTAN = SHARED / "cycles" / "manhattan.csv"
+ANCHOR = SHARED / "tools" / "fastsim_anchor.py"
+MASS_KG = 13900.0  # the anchor's reference figures (shared/tools/README.md)
+
+VENV_RECIPE = """\
+Create a FASTSim 3.1.0 venv outside the repository (FASTSim is not a dependency of hhb):
+
+    FS=$(mktemp -d)
+    python3 -m venv "$FS/venv" && "$FS/venv/bin/pip" install fastsim==3.1.0
+
+then run  ./run python benchmarks/vs_fastsim.py --fastsim-python "$FS/venv/bin/python"
+(details: ../shared/tools/README.md)"""
+
+
+def fastsim_csv(cycle_csv: Path, out: Path) -> None:
+    """The cycle as FASTSim reads it (time_seconds, speed_meters_per_second), as
+    ``../shared/tools/to_fastsim_csv.sh`` writes it."""
+    import csv
+
+    with cycle_csv.open(newline="") as f, out.open("w") as w:
+        w.write("time_seconds,speed_meters_per_second\n")
+        for r in csv.DictReader(f):
+            w.write(f"{r['time_s']},{float(r['speed_kmh']) / 3.6:.6f}\n")
+
+
+def run_fastsim(python: str, cycle: Path, runs: int) -> dict[str, float]:
+    cmd = [python, str(ANCHOR), "--cycle", str(cycle), "--mass-kg", str(MASS_KG)]
+    cmd += ["--dt", "0.01", "--runs", str(runs), "--no-history"]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        raise SystemExit(f"vs_fastsim: FASTSim anchor failed ({' '.join(cmd)}):\n{out.stderr}")
+    line = [ln for ln in out.stdout.splitlines() if ln.startswith("{")][-1]
+    res: dict[str, float] = json.loads(line)
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fastsim-python", required=True, help="python of a venv with fastsim==3.1.0")
+    ap.add_argument("--cycle", default=str(MANHATTAN), help="cycle CSV (time_s, speed_kmh)")
+    ap.add_argument("--repeat", type=int, default=3, help="hhb runs; the median is used")
+    ap.add_argument("--fastsim-runs", type=int, default=3, help="FASTSim runs per measurement")
+    args = ap.parse_args(argv)
+    py = Path(args.fastsim_python)
+    if not (py.is_file() and os.access(py, os.X_OK)):
+        print(f"vs_fastsim: {py} is not an executable python.\n{VENV_RECIPE}", file=sys.stderr)
+        return 2
+    probe = subprocess.run(
+        [str(py), "-c", "import fastsim; print(fastsim.__version__)"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if probe.returncode != 0 or probe.stdout.strip() != "3.1.0":
+        found = probe.stdout.strip() or "no fastsim"
+        print(f"vs_fastsim: {py} has {found}, 3.1.0 needed.\n{VENV_RECIPE}", file=sys.stderr)
+        return 2
+    cycle = Path(args.cycle)
+    for need in (cycle, ANCHOR):
+        if not need.is_file():
+            print(f"vs_fastsim: {need} absent (../shared beside the repository?)", file=sys.stderr)
+            return 2
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from closed_loop import measure
+
+    from bench import cycles
+
+    with tempfile.TemporaryDirectory() as tmp:
+        fs_cycle = Path(tmp) / cycle.name
+        fastsim_csv(cycle, fs_cycle)
+        before = run_fastsim(str(py), fs_cycle, args.fastsim_runs)
+        wall, _cpu, outcome, _, walls = measure(
+            cycles.resolve_cycle(str(cycle), warn=False), 0.01, "baseline", args.repeat
+        )
+        after = run_fastsim(str(py), fs_cycle, args.fastsim_runs)
+    sim_s = outcome.loop.simulated_s
+    hhb_rtf = sim_s / wall
+    fs_rtfs = [before["sim_time_to_wall_ratio"], after["sim_time_to_wall_ratio"]]
+    fs_rtf = sum(fs_rtfs) / len(fs_rtfs)
+    ratio = hhb_rtf / fs_rtf
+    print(f"cycle             {cycle.name}, dt 10 ms ({sim_s:.0f} s simulated)")
+    print(
+        f"hhb closed loop   real-time factor {hhb_rtf:.0f} "
+        f"(median of {len(walls)}: {', '.join(f'{w:.2f}' for w in walls)} s wall; "
+        f"{wall / outcome.loop.n_ticks * 1e6:.1f} us a tick)"
+    )
+    print(
+        f"FASTSim {before.get('fastsim_version', '?'):<9} real-time factor {fs_rtf:.0f} "
+        f"(before / after hhb: {fs_rtfs[0]:.0f} / {fs_rtfs[1]:.0f})"
+    )
+    print(f"ratio             {ratio:.3f}  (hhb / FASTSim; target >= 0.5, goal 1.0)")
+    print(f"machine load      {os.getloadavg()[0]:.2f} (1-min average, {os.cpu_count()} cores)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
