@@ -196,7 +196,10 @@ def _csv_texts(kind: str, values: np.ndarray) -> list[str]:
     return [texts[i] for i in index.tolist()]
 
 
-def _write_csv(log: RunLog, f: IO[str]) -> None:
+def _write_csv(log: RunLog, f: IO[str], compiled: bool = True) -> None:
+    """The CSV text of ``log``. Rows go out per block; ``compiled`` formats a block in one
+    compiled call (:mod:`bench.csvtext`, the same bytes: ``repr`` of each float, decimal
+    integers), else with ``repr`` and ``str`` column by column (the reference)."""
     channels = list(log.channels.values())
     w = csv.writer(f, lineterminator="\n")
     f.write(f"{CSV_MAGIC},{FORMAT_VERSION}\n")
@@ -211,8 +214,32 @@ def _write_csv(log: RunLog, f: IO[str]) -> None:
     w.writerow(["tick", *(ch.qualified_name for ch in channels)])
     ticks = np.asarray(log.tick)
     values = [np.asarray(ch.values) for ch in channels]
+    if compiled:
+        from bench import csvtext
+
+        is_float = [False, *(ch.kind == "float" for ch in channels)]
+        # A file's bytes go straight to its buffer (ASCII, no newline translation: the file
+        # is opened with newline=""); an in-memory text stream gets text.
+        raw = getattr(f, "buffer", None)
+        if raw is not None:
+            f.flush()
     for start in range(0, ticks.shape[0], _CSV_BLOCK_ROWS):
         stop = start + _CSV_BLOCK_ROWS
+        if compiled:
+            block = [
+                np.asarray(ticks[start:stop]).astype(np.int64),
+                *(
+                    np.ascontiguousarray(v[start:stop], dtype=np.float64)
+                    if ch.kind == "float"
+                    else np.asarray(v[start:stop]).astype(np.int64)
+                    for ch, v in zip(channels, values, strict=True)
+                ),
+            ]
+            if raw is not None:
+                raw.write(csvtext.format_block_bytes(block, is_float))
+            else:
+                f.write(csvtext.format_block(block, is_float))
+            continue
         columns = [
             _csv_texts("int", ticks[start:stop]),
             *(_csv_texts(ch.kind, v[start:stop]) for ch, v in zip(channels, values, strict=True)),
