@@ -19,7 +19,10 @@ The last tick ``N = floor(duration / dt)`` is logged but not stepped beyond, so 
 The loop is lean on purpose (the acceptance target is 40 us per tick, plant and controller
 included): each tick's rows are packed by ``struct`` straight into preallocated arrays (no
 Python objects kept per tick), bound methods live in locals, and the log's channels are column
-views of those arrays.
+views of those arrays. With the compiled plant (:class:`plant.fast.FastPlant`, what
+``bench.simulate`` runs) step 5 and the next tick's truth record are one call that writes the
+record into the log's row; the values are those of step 4 (nothing else touches the plant in
+between), and ``tests/bench_tests/test_bench_fast_plant.py`` checks the logs are identical.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from operator import attrgetter
+from operator import attrgetter, itemgetter
 from typing import Any, Protocol
 
 import numpy as np
@@ -40,7 +43,7 @@ from bench.cycles import Resampled
 from bench.driver import Driver
 from bench.runlog import Channel, Group, Kind, RunLog
 from controller.signals import CommandFrame, SensorFrame
-from plant.signals import PlantInputs, positional_constructor
+from plant.signals import Measurements, PlantInputs, positional_constructor
 
 # CommandFrame field -> PlantInputs field (grade_rad comes from the cycle, not the controller).
 COMMAND_TO_PLANT: dict[str, str] = {
@@ -358,19 +361,25 @@ def _run_ticks(
     ctl_step = controller.step
     plant_step = plant.step
     truth_row = plant.truth_row
-    # A plant that writes its truth record straight into the log's row (plant.fast.FastPlant)
-    # saves building and packing a 67-tuple per tick.
-    truth_into: Callable[[np.ndarray, int], None] | None = getattr(plant, "truth_into", None)
     t_arr = rows.truth.array
+    # A compiled plant (plant.fast.FastPlant) steps and writes the next tick's truth record
+    # straight into the log's row in one call, on the input values, and answers with the
+    # measurement values: no PlantInputs, Measurements or truth tuple per tick. Its answers
+    # are tuples in Measurements field order, read by index instead of by name.
+    step_logged: Callable[..., tuple[Any, ...]] | None = getattr(plant, "step_logged", None)
+    m = initial_measurements
+    if step_logged is not None:
+        meas_get, extra_get, m = _tuple_getters(getters, initial_measurements)
+        plant.truth_into(t_arr, 0)  # type: ignore[attr-defined]
     # Positional construction from getter tuples (layouts checked in _record_getters, at import).
     SF = fast_constructor(SensorFrame)
     PI = fast_constructor(PlantInputs)
     first_diag: Any = None
 
-    m = initial_measurements
     cmd: Any = None
     cmd_t: tuple[Any, ...] = ()
     diag_t: tuple[Any, ...] = ()
+    in_t: tuple[Any, ...] = ()
     inputs: PlantInputs | None = None
     # The loop keeps no Python objects per tick (rows are packed), so the cyclic garbage
     # collector has next to nothing to do (1 to 3 young collections over a Manhattan run when
@@ -390,21 +399,25 @@ def _run_ticks(
                 if first_diag is None:
                     first_diag = diag
                 diag_t = diag_get(diag)  # IntEnums are ints: converted once, at the end
-                inputs = PI(*cmd_to_inputs(cmd), grade[k])
-            elif grade[k] != grade[k - 1]:
-                inputs = PI(*cmd_to_inputs(cmd), grade[k])
+                in_t = cmd_to_inputs(cmd)
+                if step_logged is None:
+                    inputs = PI(*in_t, grade[k])
+            elif step_logged is None and grade[k] != grade[k - 1]:
+                inputs = PI(*in_t, grade[k])
             s_pack(s_buf, k * s_w, acc, brk, *mv)
             c_pack(c_buf, k * c_w, *cmd_t)
             d_pack(d_buf, k * d_w, *diag_t)
-            if truth_into is not None:
-                truth_into(t_arr, k)
-            else:
-                t_pack(t_buf, k * t_w, *truth_row())
             if extra_get is not None:
                 x_pack(x_buf, k * x_w, *extra_get(m))
             r_pack(r_buf, k * r_w, driver.force_n, driver.integrator_n)
-            if k + 1 < n:
-                m = plant_step(inputs, dt)  # type: ignore[arg-type]
+            if step_logged is not None:
+                # truth row k was written with the step that led to it (row 0 before the loop)
+                if k + 1 < n:
+                    m = step_logged(t_arr, k + 1, *in_t, grade[k], dt)
+            else:
+                t_pack(t_buf, k * t_w, *truth_row())
+                if k + 1 < n:
+                    m = plant_step(inputs, dt)  # type: ignore[arg-type]
             if progress is not None and k % progress_every == 0:
                 progress(k, n)
     except Exception as exc:
@@ -414,6 +427,26 @@ def _run_ticks(
         if gc_was_enabled:
             gc.enable()
     return first_diag
+
+
+def _tuple_getters(
+    getters: _RecordGetters, initial_measurements: Any
+) -> tuple[Callable[[Any], tuple[Any, ...]], Callable[[Any], tuple[Any, ...]] | None, Any]:
+    """Getters by index for measurements answered as tuples in Measurements field order,
+    and the initial measurements as such a tuple."""
+    order = tuple(f.name for f in dataclasses.fields(Measurements))
+    at = {name: i for i, name in enumerate(order)}
+    meas_get = itemgetter(*(at[f] for f in MEASURED_SENSOR_FIELDS))
+    extra_get: Callable[[Any], tuple[Any, ...]] | None = None
+    if len(getters.extra_meas) > 1:
+        extra_get = itemgetter(*(at[f] for f in getters.extra_meas))
+    elif getters.extra_meas:
+        one = at[getters.extra_meas[0]]
+
+        def extra_get(m: Any) -> tuple[Any, ...]:
+            return (m[one],)
+
+    return meas_get, extra_get, attrgetter(*order)(initial_measurements)
 
 
 def _assemble_log(

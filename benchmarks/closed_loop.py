@@ -98,26 +98,21 @@ def measure(
 
 
 def _timed_run(setup: object) -> tuple[object, dict[str, float]]:
-    """run_one with the plant's step and truth record and controller.step wrapped in timers."""
+    """run_one with the plant's step (with its truth record) and controller.step timed."""
     import controller as controller_pkg
     from bench import simulate as sim
     from plant import fast as plant_fast
 
-    acc = {"plant.step": 0.0, "plant.truth": 0.0, "controller.step": 0.0}
+    acc = {"plant.step + truth": 0.0, "controller.step": 0.0}
     orig_plant, orig_ctl = plant_fast.FastPlant, controller_pkg.SupervisoryController
     pc = time.perf_counter
 
     class TimedPlant(orig_plant):  # type: ignore[misc, valid-type]
-        def step(self, inputs, dt_s):  # type: ignore[no-untyped-def]
+        def step_logged(self, *args):  # type: ignore[no-untyped-def]
             t = pc()
-            r = super().step(inputs, dt_s)
-            acc["plant.step"] += pc() - t
+            r = super().step_logged(*args)
+            acc["plant.step + truth"] += pc() - t
             return r
-
-        def truth_into(self, out, k):  # type: ignore[no-untyped-def]
-            t = pc()
-            super().truth_into(out, k)
-            acc["plant.truth"] += pc() - t
 
     class TimedController(orig_ctl):  # type: ignore[misc, valid-type]
         def step(self, frame):  # type: ignore[no-untyped-def]

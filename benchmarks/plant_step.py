@@ -6,17 +6,23 @@ with C1 open, friction braking, standstill and an electric start. Inputs are bui
 
     ./run python benchmarks/plant_step.py [--repeat N]
 
-Prints the median and 99th percentile of ``Plant.step`` alone, and of ``step`` followed by
-``truth_row`` (what a logging bench does every tick).
+Prints the median and 99th percentile of the compiled plant's (``plant.fast.FastPlant``, what
+the bench runs) ``step`` alone and of ``step_logged`` (the step with the truth record written
+into a log row, what the bench calls every tick), then of the pure-Python reference
+``plant.Plant``: ``step`` and ``step`` followed by ``truth_row``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import time
 
-from plant import Plant, load_vehicle
+import numpy as np
+
+from plant import Plant, PlantInputs, load_vehicle
+from plant.fast import FastPlant
 from plant.scenarios import MANOEUVRE_DURATION_S, manoeuvre_inputs
 
 DT_S = 0.01
@@ -27,16 +33,25 @@ def _percentile(sorted_ns: list[int], q: float) -> float:
     return sorted_ns[k] / 1000.0
 
 
-def measure(repeat: int = 1, with_truth: bool = False) -> list[int]:
-    plant = Plant(load_vehicle())
+def measure(repeat: int = 1, with_truth: bool = False, compiled: bool = False) -> list[int]:
+    plant = (FastPlant if compiled else Plant)(load_vehicle())
     n = round(MANOEUVRE_DURATION_S / DT_S)
     inputs = [manoeuvre_inputs(k * DT_S) for k in range(n)]
+    values = [tuple(getattr(i, f.name) for f in dataclasses.fields(PlantInputs)) for i in inputs]
     times: list[int] = []
     clock = time.perf_counter_ns
+    out = np.empty((1, len(plant.truth_row())))
     for _ in range(repeat):
         plant.reset()
         step = plant.step
         row = plant.truth_row
+        if compiled and with_truth:
+            logged = plant.step_logged  # type: ignore[attr-defined]
+            for v in values:
+                t0 = clock()
+                logged(out, 0, *v, DT_S)
+                times.append(clock() - t0)
+            continue
         for inp in inputs:
             t0 = clock()
             step(inp, DT_S)
@@ -50,11 +65,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=2, help="manoeuvre repetitions (default 2)")
     args = parser.parse_args()
-    for label, with_truth in (("step", False), ("step + truth_row", True)):
-        times = sorted(measure(args.repeat, with_truth))
+    measure(1, True, compiled=True)  # compiles the kernel or loads it from the cache
+    cases = (
+        ("FastPlant.step", False, True),
+        ("FastPlant.step_logged", True, True),
+        ("Plant.step (reference)", False, False),
+        ("Plant.step + truth_row", True, False),
+    )
+    for label, with_truth, compiled in cases:
+        times = sorted(measure(args.repeat, with_truth, compiled))
         print(
-            f"{label:17s} n={len(times)}  median {statistics.median(times) / 1000.0:6.1f} us"
-            f"  p99 {_percentile(times, 0.99):6.1f} us"
+            f"{label:23s} n={len(times)}  median {statistics.median(times) / 1000.0:6.2f} us"
+            f"  p99 {_percentile(times, 0.99):6.2f} us"
         )
 
 

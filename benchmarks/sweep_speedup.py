@@ -2,7 +2,8 @@
 
 Runs the same 40-point Latin-hypercube sweep twice through the command line's own entry point,
 ``--workers 1`` then ``--workers 2``, on the built-in CBD cycle (560 s, about 3 s a run here),
-and reports both wall times, the speed-up and whether the two sweep.csv files are identical.
+and reports both wall times, the tuning throughput (candidate evaluations per hour; issue 14
+item 4), the speed-up and whether the two sweep.csv files are identical.
 Each sweep is 40 candidate runs plus the 2 reference runs (conventional and starting
 calibration), 42 closed-loop runs in all. Wall time includes starting the worker processes.
 With the example spec every point burns the same on CBD (its shift lines lie above CBD's
@@ -58,7 +59,8 @@ def main() -> int:
             runs = args.points + 2
             print(
                 f"--workers {workers}: {walls[workers]:.1f} s ({runs} runs, "
-                f"{walls[workers] / runs:.2f} s/run; load average before {load:.2f})"
+                f"{walls[workers] / runs:.2f} s/run; load average before {load:.2f}); "
+                f"{args.points / walls[workers] * 3600:.0f} evaluations/hour"
             )
         same = (Path(d) / "w1" / "sweep.csv").read_bytes() == (
             Path(d) / "w2" / "sweep.csv").read_bytes()  # fmt: skip

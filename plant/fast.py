@@ -24,7 +24,7 @@ import numpy as np
 
 from plant import kernel as kn
 from plant.assembly import RELEASED_FRACTION, Plant
-from plant.coupler import C0, N_ELEMENTS, ModeTable
+from plant.coupler import C0, N_ELEMENTS, Geometry, ModeTable
 from plant.engine import MapEngine, ParametricEngine
 from plant.params import VehicleParams
 from plant.pump_motor import X_ISOLATION
@@ -54,9 +54,10 @@ class FastPlant(Plant):
         self._in_arrays = False
         super().__init__(params)
         self._cf = _constants(self)
-        self._rows_a, self._modes_a = _mode_arrays(self.modes, len(self._ratio))
+        self._rows_a, self._modes_a = _mode_arrays(self.geometry)
         self._em = _engine_map(self.engine)
         self._kstep = kn.step
+        self._kstep_logged = kn.step_logged
         self._ktruth = kn.truth_into
         self._row = np.empty((1, kn.N_TRUTH))
 
@@ -131,12 +132,74 @@ class FastPlant(Plant):
                 dt_s,
             )
         except ValueError:
-            # Bad input (the kernel checks it before changing any state) or a mode that
-            # cannot exist: the reference raises the worded error on the same state.
-            self._unpack()
-            super().step(inputs, dt_s)
+            self._refused(inputs, dt_s)
             raise  # pragma: no cover - the reference raises whatever the kernel refused
         return make_measurements(*out)
+
+    def _refused(self, inputs: PlantInputs, dt_s: float) -> None:
+        """Bad input (the kernel checks it before changing any state) or a mode that cannot
+        exist: the reference raises the worded error on the same state."""
+        self._unpack()
+        super().step(inputs, dt_s)
+
+    def step_logged(
+        self,
+        out: np.ndarray,
+        k: int,
+        throttle: float,
+        starter_on: bool,
+        fuel_enable: bool,
+        c0_cmd: float,
+        c1_cmd: float,
+        c2_cmd: float,
+        displacement_cmd: float,
+        friction_brake_torque_nm: float,
+        gear_request: int,
+        grade_rad: float,
+        dt_s: float,
+    ) -> tuple[Any, ...]:
+        """:meth:`step` on the PlantInputs fields given in their order, then
+        :meth:`truth_into` ``(out, k)``, in one compiled call; returns the Measurements
+        fields as a tuple, in their order (what a logging loop needs, without the records)."""
+        if not self._in_arrays:
+            self._pack()
+        try:
+            return self._kstep_logged(
+                self._sf,
+                self._si,
+                self._cf,
+                self._rows_a,
+                self._modes_a,
+                self._em,
+                out,
+                k,
+                throttle,
+                starter_on,
+                fuel_enable,
+                c0_cmd,
+                c1_cmd,
+                c2_cmd,
+                displacement_cmd,
+                friction_brake_torque_nm,
+                gear_request,
+                grade_rad,
+                dt_s,
+            )
+        except ValueError:
+            inputs = PlantInputs(
+                throttle,
+                starter_on,
+                fuel_enable,
+                c0_cmd,
+                c1_cmd,
+                c2_cmd,
+                displacement_cmd,
+                friction_brake_torque_nm,
+                gear_request,
+                grade_rad,
+            )
+            self._refused(inputs, dt_s)
+            raise  # pragma: no cover - the reference raises whatever the kernel refused
 
     def truth_row(self) -> tuple[float, ...]:
         if not self._in_arrays:
@@ -297,9 +360,13 @@ def _constants(p: Plant) -> np.ndarray:
     return cf
 
 
-def _mode_arrays(modes: ModeTable, n_ratio: int) -> tuple[np.ndarray, np.ndarray]:
-    """Constraint rows (gear, element, 4) and every (gear, lock mask) mode, built once
-    through the reference's own ModeTable (so its cache holds the very same numbers)."""
+@functools.lru_cache(maxsize=8)
+def _mode_arrays(geometry: Geometry) -> tuple[np.ndarray, np.ndarray]:
+    """Constraint rows (gear, element, 4) and every (gear, lock mask) mode, built by the
+    reference's ModeTable for this geometry (0.14 s; kept for the next plant of the same
+    geometry, e.g. the runs of a sweep). Shared: the kernel only reads them."""
+    modes = ModeTable(geometry)
+    n_ratio = len(geometry.gear_ratios) + 1
     rows = np.zeros((n_ratio, N_ELEMENTS, 4))
     for gear in range(n_ratio):
         for j in range(N_ELEMENTS):

@@ -1152,3 +1152,67 @@ def truth_into(sf: np.ndarray, si: np.ndarray, cf: np.ndarray, out: np.ndarray, 
 
 
 N_TRUTH = 67
+
+
+@njit(cache=True)
+def step_logged(
+    sf: np.ndarray,
+    si: np.ndarray,
+    cf: np.ndarray,
+    rows: np.ndarray,
+    modes: np.ndarray,
+    em: np.ndarray,
+    out: np.ndarray,
+    k: int,
+    throttle: float,
+    starter_on: bool,
+    fuel_enable: bool,
+    c0_cmd: float,
+    c1_cmd: float,
+    c2_cmd: float,
+    xc: float,
+    bc: float,
+    req: int,
+    grade: float,
+    dt_s: float,
+) -> tuple[
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    bool,
+    bool,
+    bool,
+    bool,
+    int,
+]:
+    """:func:`step`, then the truth record after it into row ``k`` of ``out`` (one call)."""
+    m = step(
+        sf,
+        si,
+        cf,
+        rows,
+        modes,
+        em,
+        throttle,
+        starter_on,
+        fuel_enable,
+        c0_cmd,
+        c1_cmd,
+        c2_cmd,
+        xc,
+        bc,
+        req,
+        grade,
+        dt_s,
+    )
+    truth_into(sf, si, cf, out, k)
+    return m
