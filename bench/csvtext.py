@@ -318,6 +318,14 @@ def _put_int(buf: np.ndarray, pos: int, v: int, digits: np.ndarray) -> int:
     return pos
 
 
+@njit(cache=True)
+def _copy_field(buf: np.ndarray, pos: int, src: int, n: int) -> int:
+    """Copy the ``n`` bytes at ``src`` to ``pos`` (an earlier field's text); new position."""
+    for i in range(n):
+        buf[pos + i] = buf[src + i]
+    return pos + n
+
+
 # Bytes a field can take: '-', 17 digits, '.', 'e-308' and the like, with room to spare.
 FIELD_BYTES = 32
 
@@ -352,20 +360,14 @@ def _format_block(
             if is_float[c]:
                 b = fbits[r, col[c]]
                 if ln >= 0 and b == last_f[c]:
-                    src = last_start[c]
-                    for i in range(ln):
-                        buf[pos + i] = buf[src + i]
-                    pos += ln
+                    pos = _copy_field(buf, pos, last_start[c], ln)
                 else:
                     pos = _put_float(buf, pos, b, inv, fwd, digits)
                     last_f[c] = b
             else:
                 v = ints[r, col[c]]
                 if ln >= 0 and v == last_i[c]:
-                    src = last_start[c]
-                    for i in range(ln):
-                        buf[pos + i] = buf[src + i]
-                    pos += ln
+                    pos = _copy_field(buf, pos, last_start[c], ln)
                 else:
                     pos = _put_int(buf, pos, v, digits)
                     last_i[c] = v

@@ -41,6 +41,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
     cycle = cycles.cycle_head(cycles.resolve_cycle(args.cycle, warn=False), args.duration)
+    # The native run first: the freed FMUs leave this process's Python unsafe for anything as
+    # heavy as loading the compiled plant (numba's import then crashed in the garbage collector).
+    setup = sim.prepare(cycle, baseline=False)
+    t0 = time.perf_counter()
+    log = sim.run_one(setup, setup.calibration, "hybrid", "baseline").loop.log
+    t_native = time.perf_counter() - t0
     with tempfile.TemporaryDirectory(prefix="hhb-fmi-bench-") as tmp:
         t0 = time.perf_counter()
         ctl = build_fmu("controller", Path(tmp))
@@ -50,10 +56,6 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         result = run_fmu_loop(ctl, plt, cycle)
         t_fmu = time.perf_counter() - t0
-        setup = sim.prepare(cycle, baseline=False)
-        t0 = time.perf_counter()
-        log = sim.run_one(setup, setup.calibration, "hybrid", "baseline").loop.log
-        t_native = time.perf_counter() - t0
     report = compare_with_native(result, log)
     report.update(
         cycle=cycle.name,

@@ -14,6 +14,7 @@ too; that test fails until it is.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -220,6 +221,9 @@ N_M = 64
 
 _INF = math.inf
 C0, C1, C2, GROUND, ENGINE, PM_FRICTION = 0, 1, 2, 3, 4, 5
+
+# The Measurements fields in their order (what step returns).
+MeasurementValues = tuple[Any, ...]
 
 
 @njit(cache=True)
@@ -828,25 +832,7 @@ def step(
     req: int,
     grade: float,
     dt_s: float,
-) -> tuple[
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    bool,
-    bool,
-    bool,
-    bool,
-    int,
-]:
+) -> MeasurementValues:
     """Plant.step: returns the Measurements fields in order. Bad input raises ValueError
     before any state changes (the caller words the message)."""
     if not dt_s > 0.0:
@@ -954,27 +940,7 @@ def step(
 
 
 @njit(cache=True)
-def measure(
-    sf: np.ndarray, si: np.ndarray, cf: np.ndarray
-) -> tuple[
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    bool,
-    bool,
-    bool,
-    bool,
-    int,
-]:
+def measure(sf: np.ndarray, si: np.ndarray, cf: np.ndarray) -> MeasurementValues:
     """Plant._measure: the Measurements fields in order."""
     ws = sf[F_WS]
     wr = sf[F_WR]
@@ -1175,25 +1141,7 @@ def step_logged(
     req: int,
     grade: float,
     dt_s: float,
-) -> tuple[
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-    bool,
-    bool,
-    bool,
-    bool,
-    int,
-]:
+) -> MeasurementValues:
     """:func:`step`, then the truth record after it into row ``k`` of ``out`` (one call)."""
     m = step(
         sf,

@@ -39,3 +39,20 @@ def run(
         if probe is not None:
             probe(plant, m)
     return m
+
+
+CAT_DIR = SHARED / "components"
+CAT_WOT = CAT_DIR / "engine_cat3126e_7.2L_205kW_wot.csv"
+CAT_FUEL = CAT_DIR / "engine_cat3126e_7.2L_205kW_fuel_map_gps.csv"
+
+
+def cat_map_vehicle_file(tmp_path: Path) -> Path:
+    """The default vehicle's parameter file with the Cat 3126E map engine (in ../shared)."""
+    text = (REPO_ROOT / "plant" / "params" / "zk6126hg.toml").read_text(encoding="utf-8")
+    text = text.replace(
+        'model = "parametric"',
+        f'model = "map"\nmap_wot_csv = "{CAT_WOT}"\nmap_fuel_csv = "{CAT_FUEL}"',
+    )
+    path = tmp_path / "cat_bus.toml"
+    path.write_text(text, encoding="utf-8")
+    return path

@@ -8,15 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from plant_helpers import REPO_ROOT, SHARED, run, vehicle_with
+from plant_helpers import CAT_DIR, CAT_FUEL, CAT_WOT, cat_map_vehicle_file, run, vehicle_with
 
 from plant import Plant, PlantInputs, load_vehicle
 from plant.engine import EngineMapError, MapEngine, ParametricEngine, load_engine_map
 from plant.params import RPM_TO_RADPS
 
-CAT_DIR = SHARED / "components"
-CAT_WOT = CAT_DIR / "engine_cat3126e_7.2L_205kW_wot.csv"
-CAT_FUEL = CAT_DIR / "engine_cat3126e_7.2L_205kW_fuel_map_gps.csv"
 needs_shared = pytest.mark.skipif(
     not (CAT_WOT.is_file() and CAT_FUEL.is_file()),
     reason=f"reference engine map not found in {CAT_DIR} (../shared is absent)",
@@ -108,14 +105,7 @@ def test_cat_map_loads_and_reproduces_its_nodes() -> None:
 @pytest.mark.shared
 @needs_shared
 def test_map_engine_selected_from_parameter_file(tmp_path: Path) -> None:
-    text = (REPO_ROOT / "plant" / "params" / "zk6126hg.toml").read_text(encoding="utf-8")
-    text = text.replace(
-        'model = "parametric"',
-        f'model = "map"\nmap_wot_csv = "{CAT_WOT}"\nmap_fuel_csv = "{CAT_FUEL}"',
-    )
-    path = tmp_path / "cat_bus.toml"
-    path.write_text(text, encoding="utf-8")
-    plant = Plant(load_vehicle(path))
+    plant = Plant(load_vehicle(cat_map_vehicle_file(tmp_path)))
     assert isinstance(plant.engine, MapEngine)
     plant.reset(engine_running=True)
     m = run(plant, PlantInputs(fuel_enable=True), 2.0)

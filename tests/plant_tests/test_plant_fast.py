@@ -15,17 +15,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from plant_helpers import REPO_ROOT, SHARED, vehicle_with
+from plant_helpers import CAT_DIR, CAT_FUEL, CAT_WOT, cat_map_vehicle_file, vehicle_with
 from test_plant_random_inputs import _random_inputs
 
 from plant import Plant, PlantInputs, VehicleParams, load_vehicle
 from plant.engine import MapEngine
 from plant.fast import FastPlant
 from plant.scenarios import MANOEUVRE_DURATION_S, manoeuvre_inputs
-
-CAT_DIR = SHARED / "components"
-CAT_WOT = CAT_DIR / "engine_cat3126e_7.2L_205kW_wot.csv"
-CAT_FUEL = CAT_DIR / "engine_cat3126e_7.2L_205kW_fuel_map_gps.csv"
 
 
 def _state(p: Plant) -> tuple[object, ...]:
@@ -99,14 +95,7 @@ def test_fast_plant_substeps_and_a_changing_step_agree() -> None:
     reason=f"reference engine map not found in {CAT_DIR} (../shared is absent)",
 )
 def test_fast_plant_bit_identical_with_a_map_engine(tmp_path: Path) -> None:
-    text = (REPO_ROOT / "plant" / "params" / "zk6126hg.toml").read_text(encoding="utf-8")
-    text = text.replace(
-        'model = "parametric"',
-        f'model = "map"\nmap_wot_csv = "{CAT_WOT}"\nmap_fuel_csv = "{CAT_FUEL}"',
-    )
-    path = tmp_path / "cat_bus.toml"
-    path.write_text(text, encoding="utf-8")
-    params = load_vehicle(path)
+    params = load_vehicle(cat_map_vehicle_file(tmp_path))
     assert isinstance(FastPlant(params).engine, MapEngine)
     for seed in range(3):
         _compare_random(params, seed, blocks=8)
