@@ -10,6 +10,7 @@ With the example spec every point burns the same on CBD (its shift lines lie abo
 32 km/h, and its hydraulic-drive and dwell knobs do not bind there): this measures speed only.
 
     ./run python benchmarks/sweep_speedup.py [--cycle cbd] [--points 40] [--target 1.7]
+    ./run python benchmarks/sweep_speedup.py --workers 2   # throughput with 2 workers only
 
 The machine is shared: the load average before each sweep is printed, since another job on the
 second core makes the 2-worker figure meaningless.
@@ -47,12 +48,15 @@ def main() -> int:
     ap.add_argument("--cycle", default="cbd")
     ap.add_argument("--points", type=int, default=40)
     ap.add_argument("--target", type=float, default=1.7)
+    ap.add_argument(
+        "--workers", type=int, choices=(1, 2), help="run only this sweep (no speed-up figure)"
+    )
     args = ap.parse_args()
     print(f"cpus: {os.cpu_count()}, sweep: {args.points} points (+2 reference runs) on "
           f"{args.cycle}, spec {args.spec.name}")  # fmt: skip
     with tempfile.TemporaryDirectory() as d:
         walls = {}
-        for workers in (1, 2):
+        for workers in (args.workers,) if args.workers else (1, 2):
             load = os.getloadavg()[0]
             walls[workers] = sweep(args.spec, args.cycle, args.points, workers,
                                    Path(d) / f"w{workers}")  # fmt: skip
@@ -62,6 +66,8 @@ def main() -> int:
                 f"{walls[workers] / runs:.2f} s/run; load average before {load:.2f}); "
                 f"{args.points / walls[workers] * 3600:.0f} evaluations/hour"
             )
+        if args.workers:
+            return 0
         same = (Path(d) / "w1" / "sweep.csv").read_bytes() == (
             Path(d) / "w2" / "sweep.csv").read_bytes()  # fmt: skip
     speedup = walls[1] / walls[2]
