@@ -9,6 +9,7 @@ Laid out by job (``tests/test_boundaries.py`` enforces who may import whom):
 | ``bench/tuning/`` | calibration sweeps and tuning | closed loop |
 | ``bench/scenarios/`` | scenario files run as tests (reports, JUnit XML) and transition coverage | closed loop |
 | ``bench/campaign/`` | the robustness campaign on generated trips (``hhb campaign``) | closed loop |
+| ``bench/optimum/`` | deterministic DP optimum of a cycle and its closed-loop follower (``hhb optimum``) | closed loop |
 | ``bench/cli/`` | the ``hhb`` command line, one module per command group | everything |
 
 All of them may import ``controller``, ``plant`` and ``calibrations``. A sub-package other than

@@ -10,6 +10,7 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     from bench.cli import can as can_cli
     from bench.cli import coverage as coverage_cli
     from bench.cli import fmu as fmu_cli
+    from bench.cli import optimum as optimum_cli
     from bench.cli import replay as replay_cli
     from bench.cli import scenario as scenario_cli
     from bench.cli import simulate as simulate_cli
@@ -23,3 +24,4 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     campaign_cli.add_commands(sub)  # campaign
     can_cli.add_commands(sub)  # ecu
     fmu_cli.add_commands(sub)  # fmu build
+    optimum_cli.add_commands(sub)  # optimum
