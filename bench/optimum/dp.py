@@ -42,7 +42,7 @@ from bench.accounting import GasCharge, exergy_j, fuel_per_joule_restored
 from bench.optimum.model import BIG, QuasiStaticPlant, StepDemand
 from plant.params import RPM_TO_RADPS, VehicleParams
 
-DEFAULT_GRID = 101
+DEFAULT_GRID = 201
 MIN_GRID = 11
 DISPLACEMENT_GRID = (-1.0, -0.7, -0.45, -0.25, 0.0, 0.25, 0.45, 0.7, 1.0)
 REGEN_SHARES = (1.0, 0.5)
@@ -59,7 +59,6 @@ CONFIGS = (
     "hydraulic_held",
     "hybrid",
     "friction",
-    "friction_dragged",
 )
 CFG = {name: k for k, name in enumerate(CONFIGS)}
 
@@ -412,9 +411,6 @@ class Optimiser:
                             w_e=w_c,
                             store=store,
                         )
-                    t_aux0, store0 = q.aux_split(w_c, turning, False)
-                    if t_c_locked - q.drag_nm(w_c) + t_aux0 <= 0.0:
-                        rows.add(0, "friction_dragged", gear, w_e=w_c, store=store0)
             if stop and hyd:
                 # C1 open, C2 on, the engine at rest: the sun's reaction is its breakaway torque.
                 w_r = (1.0 + beta) / beta * w_c

@@ -50,6 +50,8 @@ from plant.params import RPM_TO_RADPS, VehicleParams
 from plant.pump_motor import X_ISOLATION, PumpMotorConst
 
 J_PER_KWH = 3.6e6
+# Fixed-point passes of the line drop in the inverse P/M law (torque error < 1e-4 after 4).
+LINE_DROP_PASSES = 4
 BIG = 1e12  # the cost of an infeasible control (finite so that interpolation stays defined)
 
 
@@ -253,7 +255,7 @@ class QuasiStaticPlant:
         sat = np.clip(w, -1.0, 1.0)
         x = np.zeros(np.broadcast(torque_nm, w, dp).shape)
         dp_port = dp
-        for _ in range(2):
+        for _ in range(LINE_DROP_PASSES):
             a = sat * c.k_hydro * aw * aw
             b = c.d_m3_per_rad * dp_port
             cc = sat * (c.k_visc * aw + c.k_coul * dp_port) + torque_nm
