@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -48,6 +48,13 @@ DISPLACEMENT_GRID = (-1.0, -0.7, -0.45, -0.25, 0.0, 0.25, 0.45, 0.7, 1.0)
 REGEN_SHARES = (1.0, 0.5)
 HYBRID_SPEEDS_RPM = (800.0, 1000.0, 1200.0, 1400.0, 1600.0, 1800.0)
 STANDSTILL_CHARGE_GRID = (-1.0, -0.5, -0.25)
+# Where the engine alone cannot give what a step asks in any gear, the schedule may deliver
+# less (the engine at full torque) at a penalty per joule not delivered (about ten times what
+# the engine's fuel for it would cost: the P/M's help is taken wherever it can be had); a cycle
+# left more than SHORTFALL_LIMIT of its positive wheel work short is refused as one this bus
+# cannot drive.
+SHORTFALL_PENALTY_G_PER_J = 6e-4
+SHORTFALL_LIMIT = 0.05
 
 CONFIGS = (
     "standstill_off",
@@ -91,6 +98,7 @@ class Rows:
     engine_speed: np.ndarray  # (r,) rad/s
     engine_torque: np.ndarray  # (r, n) N m (brake torque; 0 when not fuelled)
     fuel: np.ndarray  # (r, n) engine fuel, g (cost minus the store's share)
+    shortfall_j: np.ndarray  # (r,) wheel work the row leaves undelivered (J)
 
 
 # How a row sets the P/M: not at all (C2 open or isolated), a displacement, a shaft torque.
@@ -118,6 +126,7 @@ class _RowSpec:
                 "ok",
                 "wot",
                 "drag",
+                "short",
             )
         }
 
@@ -138,6 +147,7 @@ class _RowSpec:
         ok: bool = True,
         wot: float = 0.0,
         drag: float = 0.0,
+        short: float = 0.0,
     ) -> None:
         """One control. ``var``: the engine torque is ``base - T_pm`` (engine and P/M on one
         shaft), its fuel looked up per state; otherwise the engine torque is ``base`` and its
@@ -158,6 +168,7 @@ class _RowSpec:
             ("ok", ok),
             ("wot", wot),
             ("drag", drag),
+            ("short", short),
         ):
             c[key].append(float(val))
 
@@ -203,7 +214,9 @@ class DpResult:
     run_time_s: float
     trajectory: Trajectory
     options: DpOptions
-    notes: list[str] = field(default_factory=list)
+    capped_time_s: float = 0.0
+    shortfall_mj: float = 0.0
+    positive_wheel_work_mj: float = 0.0
 
     @property
     def fuel_g_corrected(self) -> float:
@@ -252,6 +265,20 @@ class Optimiser:
         self._hyb_w = np.array(HYBRID_SPEEDS_RPM) * RPM_TO_RADPS
 
     # ------------------------------------------------------------------ interpolation
+    def positive_wheel_work_j(self) -> float:
+        d = self.demand
+        return float(np.sum(np.maximum(d.wheel_torque_nm * d.wheel_speed_radps, 0.0))) * self.dt
+
+    def check_shortfall(self, short_j: np.ndarray) -> None:
+        """Refuse the cycle when the schedule leaves more than ``SHORTFALL_LIMIT`` of the
+        cycle's positive wheel work undelivered (``short_j``: per step, J)."""
+        d = self.demand
+        positive = self.positive_wheel_work_j()
+        total = float(short_j.sum())
+        if positive > 0.0 and total > SHORTFALL_LIMIT * positive:
+            k = int(np.argmax(short_j))
+            raise _unfollowable(self, k, float(d.wheel_torque_nm[k]), 100.0 * total / positive)
+
     def interp_rows(self, j_next: np.ndarray, on: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Next step's value (``j_next``: engine state x grid) for each row's engine state at
         the volumes ``v`` (r, n); BIG outside the grid."""
@@ -300,6 +327,7 @@ class Optimiser:
         fuel_var = q.tables.fuel_gps(col["w_e"], t_e) * dt
         fuel = np.where(var, fuel_var, a["fuel"][:, None])
         cost = fuel + (a["store"] * dt * q.store_g_per_j)[:, None]
+        cost = cost + (a["short"] * SHORTFALL_PENALTY_G_PER_J)[:, None]
         on = a["on"].astype(np.int64)
         return Rows(
             on=on,
@@ -312,6 +340,7 @@ class Optimiser:
             engine_speed=a["w_e"],
             engine_torque=np.where(on[:, None] == 1, t_e, 0.0),
             fuel=fuel,
+            shortfall_j=a["short"],
         )
 
     def _spec(self, k: int) -> _RowSpec:
@@ -354,6 +383,8 @@ class Optimiser:
             rows.add(0, "friction", 0, store=q.aux_split(0.0, False, False)[1])
         beta = q.beta
         lc = q.lc
+        engine_follows = False
+        short_rows: list[tuple[int, float, float, float, float]] = []
         for gear in self.gears:
             w_c, t_c, alpha_c = q.carrier_demand(ww, t_w, alpha_w, gear)
             t_c_locked = t_c + q.j_locked_extra * alpha_c
@@ -376,6 +407,10 @@ class Optimiser:
                     store=store,
                     ok=need <= wot,
                 )
+                engine_follows = engine_follows or need <= wot
+                if need > wot and wot > t_aux:
+                    # carrier power not delivered at full torque (slipping C0: at carrier speed)
+                    short_rows.append((gear, w_e, wot, store, (need - wot) * w_c * dt))
                 if hyd:
                     t_aux, store = q.aux_split(w_e, True, True)
                     for x in DISPLACEMENT_GRID:
@@ -460,6 +495,10 @@ class Optimiser:
                         fuel=q.fuel_gps(w_e, t_e) * dt,
                         store=store,
                     )
+        if not engine_follows:
+            for gear, w_e, wot, store, short in short_rows:
+                fuel = q.fuel_gps(w_e, wot) * dt
+                rows.add(1, "engine", gear, w_e=w_e, base=wot, fuel=fuel, store=store, short=short)
         return rows
 
 
@@ -482,8 +521,6 @@ def solve(
     total_work = 2 * n_steps
     for k in range(n_steps - 1, -1, -1):
         rows = opt.evaluate(k, opt.v_grid, opt.p_grid)
-        if not (rows.cost < BIG * 0.5).any():
-            raise _unfollowable(opt, k)
         tot = rows.cost + opt.interp_rows(j_all[k + 1], rows.on, rows.v_next)
         best_off = _min_rows(tot, rows.on == 0, n)
         best_on = _min_rows(tot, rows.on == 1, n)
@@ -491,7 +528,8 @@ def solve(
         j_all[k, 1] = np.minimum(best_off, best_on)
         if progress is not None:
             progress(n_steps - k, total_work)
-    traj, restarts, v_end = _forward(opt, j_all, progress, n_steps, total_work)
+    traj, restarts, v_end, short = _forward(opt, j_all, progress, n_steps, total_work)
+    opt.check_shortfall(short)
     q = opt.plant
     gas = GasCharge.from_params(q.params)
     dx = exergy_j(gas, v_end) - exergy_j(gas, opt.v0)
@@ -514,6 +552,9 @@ def solve(
         run_time_s=time.perf_counter() - t0,
         trajectory=traj,
         options=opt.options,
+        capped_time_s=float(np.count_nonzero(short)) * opt.dt,
+        shortfall_mj=float(short.sum()) / 1e6,
+        positive_wheel_work_mj=opt.positive_wheel_work_j() / 1e6,
     )
     if result.objective_g >= BIG * 0.5:
         raise OptimumError(
@@ -545,12 +586,13 @@ def _forward(
     progress: Callable[[int, int], None] | None,
     n_steps: int,
     total_work: int,
-) -> tuple[Trajectory, int, float]:
+) -> tuple[Trajectory, int, float, np.ndarray]:
     q = opt.plant
     v = opt.v0
     on = _initial_engine(opt)
     cols: dict[str, list[Any]] = {
-        k: [] for k in ("config", "gear", "on", "tpm", "wpm", "we", "te", "p", "fuel", "store")
+        k: []
+        for k in ("config", "gear", "on", "tpm", "wpm", "we", "te", "p", "fuel", "store", "short")
     }
     restarts = 0
     for k in range(n_steps):
@@ -574,7 +616,11 @@ def _forward(
         cols["te"].append(float(rows.engine_torque[r, 0]))
         cols["p"].append(float(pa[0]))
         cols["fuel"].append(float(rows.fuel[r, 0]) + fuel_restart)
-        cols["store"].append(float(rows.cost[r, 0] - rows.fuel[r, 0]))
+        cols["store"].append(
+            float(rows.cost[r, 0] - rows.fuel[r, 0])
+            - float(rows.shortfall_j[r]) * SHORTFALL_PENALTY_G_PER_J
+        )
+        cols["short"].append(float(rows.shortfall_j[r]))
         v = float(rows.v_next[r, 0])
         on = int(rows.on[r])
         if progress is not None:
@@ -595,16 +641,24 @@ def _forward(
         store_g=np.array(cols["store"]),
         wheel_torque_nm=d.wheel_torque_nm.copy(),
     )
-    return traj, restarts, v
+    return traj, restarts, v, np.array(cols["short"])
 
 
-def _unfollowable(opt: Optimiser, k: int) -> OptimumError:
+def _unfollowable(
+    opt: Optimiser, k: int, t_w: float, share_pct: float | None = None
+) -> OptimumError:
     d = opt.demand
     v_kmh = float(d.speed_mps[k]) * 3.6
     a = float(d.wheel_accel_radps2[k]) * float(opt.plant.params.vehicle.tyre_radius_m)
-    p_kw = float(d.wheel_torque_nm[k] * d.wheel_speed_radps[k]) / 1000.0
+    p_kw = t_w * float(d.wheel_speed_radps[k]) / 1000.0
+    why = (
+        "no state can follow it"
+        if share_pct is None
+        else f"the work not delivered on such steps is {share_pct:.1f} % of the cycle's "
+        f"positive wheel work, allowed {100 * SHORTFALL_LIMIT:g} %"
+    )
     return OptimumError(
-        f"the cycle cannot be followed at t = {k * opt.dt:g}-{(k + 1) * opt.dt:g} s: "
-        f"{v_kmh:.1f} km/h, {a:+.2f} m/s^2 asks {p_kw:.0f} kW at the wheels, more than the "
-        "engine (and the P/M) can give in any gear at any accumulator state"
+        f"the cycle cannot be followed: at t = {k * opt.dt:g}-{(k + 1) * opt.dt:g} s "
+        f"({v_kmh:.1f} km/h, {a:+.2f} m/s^2) it asks {p_kw:.0f} kW at the wheels, more than "
+        f"the engine gives in any gear; {why}"
     )

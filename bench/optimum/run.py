@@ -184,6 +184,18 @@ def summary(r: OptimumRun) -> dict[str, Any]:
             "exergy change, priced as bench.accounting and bench.aux_energy price a run's: the "
             "same accounting as the rule-based run's fuel_l_per_100km_corrected"
         ),
+        "demand_capped_s": dp.capped_time_s,
+        "demand_capped_meaning": (
+            "time on which the schedule delivers less than the cycle asks: where the engine "
+            "alone cannot give it in any gear the DP may run the engine at full torque at a "
+            "penalty of 0.6 g per kJ not delivered (bench.optimum.dp.SHORTFALL_PENALTY_G_PER_J)"
+            " instead of taking the P/M's help; demand_shortfall_mj is the work not delivered, "
+            "a cycle above 5 % of its positive wheel work is refused"
+        ),
+        "demand_shortfall_mj": dp.shortfall_mj,
+        "demand_shortfall_pct": 100.0 * dp.shortfall_mj / dp.positive_wheel_work_mj
+        if dp.positive_wheel_work_mj > 0
+        else 0.0,
         "config_time_s": {k: v * dp.dt_s for k, v in sorted(config_time.items())},
         "hybrid_drive_time_s": config_time.get("hybrid", 0) * dp.dt_s,
         "run_time_s": dp.run_time_s,

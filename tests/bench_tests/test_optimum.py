@@ -305,7 +305,8 @@ def test_cycle_the_engine_cannot_follow_is_refused(
     code = run_cli(["--cycle", str(cycle), "--out", str(tmp_path / "out"), "--no-rule-based"])
     assert code == 2
     err = capsys.readouterr().err
-    assert "cannot be followed at t = " in err
+    assert "cannot be followed: at t = " in err
+    assert "allowed 5 %" in err
     assert not (tmp_path / "out").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rocket.csv"]
 

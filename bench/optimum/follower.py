@@ -1,0 +1,253 @@
+"""``DpFollower``: the DP's schedule replayed through the real closed loop (plant, driver, 10 ms).
+
+A bench tool, not a controller: it reads the DP's schedule by time (the cycle ahead is known to
+it), which no rule in ``controller/`` may. Each 10 ms it takes from the schedule step that holds
+the current time the configuration, the gear, the engine state and the P/M torque, and from the
+driver's pedals the wheel torque (the calibration's pedal map and braking table, as the
+controller reads them). It then commands:
+
+| DP configuration | C0 | C1 | C2 | engine | P/M | friction brakes |
+|---|---|---|---|---|---|---|
+| ``standstill_off`` | open | on | on | fuel off | 0 | hold |
+| ``standstill_idle`` | open | on | off | idle governor | 0 | hold |
+| ``standstill_charge`` | open | on | on | idle governor + feed-forward | DP torque | hold |
+| ``engine`` (and ``hybrid``, see below) | launch slip below idle, else on | on | off | throttle for the demand | 0 | the rest |
+| ``parallel`` | as ``engine`` | on | on | throttle for the demand less the P/M | DP torque | the rest |
+| ``hydraulic`` | on | on | on | fuel off (dragged) | the demand plus drag and belt | the rest |
+| ``hydraulic_held`` | on | off | on | fuel off (held at rest) | beta/(1+beta) of the demand | the rest |
+| ``friction`` | open | on | off | fuel off | 0 | all |
+
+An engine the schedule wants on is started with the electric starter if it is not turning
+(cranked through C1's open side it fires above firing speed) and fires on its own when it is
+dragged above the firing speed. ``hybrid`` (the speed coupling, a few seconds per cycle in the
+DP) is replayed as ``engine``: holding the engine's speed with the P/M's displacement needs a
+speed governor this replay does not have; the README counts its share of the gap. There is no
+clutch synchronisation: a clutch applied with slip locks under its kinetic capacity and the
+plant books the slip loss, part of what the quasi-static model leaves out.
+"""  # noqa: E501 (the table)
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from bench.aux_energy import add_aux_fields
+from bench.cycles import Cycle
+from bench.optimum.dp import DpResult
+from bench.optimum.model import QuasiStaticPlant
+from bench.simulate import pedal_map, prepare, run_one
+from controller.modes import BrakingTier, Mode
+from controller.signals import CommandFrame, Diagnostics, SensorFrame
+
+HOLD_BRAKE_NM = 20000.0  # friction-brake torque holding the bus at standstill (N m)
+STANDSTILL_MPS = 0.05
+START_AHEAD_STEPS = 2  # start the engine this many DP steps before the schedule needs it
+SYNC_RADPS = 15.0  # C1 is applied once the running engine is this close to carrier speed
+SYNC_GAIN = 0.02  # throttle per rad/s of speed error while the engine runs up to the carrier
+P_MARGIN_PA = 0.2e6  # the follower keeps the accumulator this far inside [p_min, p_max]
+ENGINE_ON_CONFIGS = frozenset({"engine", "parallel", "hybrid"})
+
+
+class DpFollower:
+    """Closed-loop replay of a :class:`bench.optimum.dp.DpResult` (module docstring)."""
+
+    def __init__(self, dp: DpResult, calibration: Any, params: Any) -> None:
+        self.q = QuasiStaticPlant(params)
+        tr = dp.trajectory
+        self.config = list(tr.config)
+        self.gear = [int(g) for g in tr.gear]
+        self.on = [bool(x) for x in tr.engine_on]
+        self.t_pm = [float(x) for x in tr.pm_torque_nm]
+        self.dt_dp = dp.dt_s
+        self.period = float(calibration.timing.period_s)
+        self.pedals = pedal_map(calibration)
+        self.r = float(params.vehicle.tyre_radius_m)
+        self.c0_cap = float(params.clutches.c0.kinetic_capacity_nm)
+        self.firing = float(params.engine.firing_speed_rpm) * math.pi / 30.0
+        acc = params.accumulator
+        self.p_low = float(acc.p_min_pa) + P_MARGIN_PA
+        self.p_high = float(acc.p_max_pa) - P_MARGIN_PA
+        self.reset()
+
+    def reset(self) -> None:
+        self.tick = 0
+        self.last_gear = 1
+        self.prev_off = "standstill_off"
+
+    # ------------------------------------------------------------------ helpers
+    def _wheel_torque(self, frame: SensorFrame) -> float:
+        pm = self.pedals
+        v = frame.vehicle_speed_mps
+        if frame.brake_pedal > 0.0:
+            return (
+                -float(np.interp(frame.brake_pedal, pm.brake_pedal_axis, pm.brake_force_n)) * self.r
+            )
+        i = min(int(v / pm.GRID_MPS + 0.5), len(pm._grid) - 1) if v > 0.0 else 0
+        row = pm._grid[i][0]
+        return float(np.interp(frame.accel_pedal, pm.pedal_axis, row)) * self.r
+
+    def _x_for(self, torque_nm: float, w: float, p_acc: float) -> float:
+        """Displacement giving ``torque_nm`` on the P/M shaft at ``w`` (the plant's loss law)."""
+        dp = max(p_acc - self.q.p_res, 1e5)
+        x, ok = self.q.pm_inverse(np.array([torque_nm]), w, np.array([dp]))
+        lim = float(self.q.xmax(w))
+        if not ok[0]:  # beyond the unit: as much as it gives
+            return math.copysign(lim, torque_nm * (1.0 if w >= 0.0 else -1.0))
+        return max(-lim, min(lim, float(x[0])))
+
+    # ------------------------------------------------------------------ the step
+    def step(self, frame: SensorFrame) -> tuple[CommandFrame, Diagnostics]:
+        q = self.q
+        k = min(int(self.tick * self.period / self.dt_dp + 1e-9), len(self.config) - 1)
+        self.tick += 1
+        cfg = self.config[k]
+        if cfg == "hybrid":
+            cfg = "engine"
+        ahead = min(k + START_AHEAD_STEPS, len(self.config) - 1)
+        want_on = self.on[k] or (self.on[ahead] and not self.config[ahead].startswith("stand"))
+        if self.gear[k] > 0:
+            self.last_gear = self.gear[k]
+        w_e = frame.engine_speed_radps
+        w_c = frame.carrier_speed_radps
+        sync_throttle = None
+        if not ENGINE_ON_CONFIGS.isdisjoint((cfg,)) and not cfg.startswith("stand"):
+            # The engine must run, and turn with the carrier, before C1 carries it: until then
+            # the last engine-off configuration goes on (the P/M drives), the engine is
+            # started and its throttle brings it to carrier speed.
+            ready = frame.engine_running and (
+                frame.c1_locked or abs(w_e - w_c) < SYNC_RADPS or w_c < self.q.w_idle
+            )
+            if not ready and self.prev_off in ("hydraulic", "hydraulic_held"):
+                cfg = self.prev_off
+                if frame.engine_running:
+                    sync_throttle = SYNC_GAIN * (w_c - w_e)
+        elif not cfg.startswith("stand") and cfg not in ENGINE_ON_CONFIGS:
+            self.prev_off = cfg
+        p_acc = frame.accumulator_pressure_pa
+        if cfg in ("hydraulic", "hydraulic_held") and p_acc <= self.p_low:
+            # the real gas cools on a fast discharge: the follower stops at p_min, the engine
+            # takes over (the DP's isotherm planned more oil than there is)
+            cfg = "engine"
+            want_on = True
+        t_w = self._wheel_torque(frame)
+        v = frame.vehicle_speed_mps
+        p = p_acc
+        g = frame.gear
+        i = q.ratios[g - 1] if g > 0 else 0.0
+        eta = q.eta_dl
+        t_c = 0.0
+        if i > 0.0:
+            t_c = t_w / (i * eta) if t_w >= 0.0 else t_w * eta / i
+
+        def wheel_brake(t_fric_c: float) -> float:
+            """Friction torque at the wheels for a carrier-side shortfall (<= 0 brakes)."""
+            if i <= 0.0:
+                return max(0.0, -t_w)
+            return max(0.0, -t_fric_c * i / eta)
+
+        c0 = c1 = c2 = 0.0
+        x = 0.0
+        throttle = 0.0
+        brake = 0.0
+        fuel = want_on
+        mode = Mode.STANDSTILL
+        tier = BrakingTier.NONE
+        standing = cfg.startswith("standstill")
+        if standing:
+            c1 = 1.0
+            if cfg == "standstill_off":
+                c2 = 1.0
+            elif cfg == "standstill_charge":
+                c2 = 1.0
+                x = self._x_for(self.t_pm[k], w_e, p)
+                t_aux, _ = q.aux_split(w_e, True, True)
+                throttle = (t_aux - self.t_pm[k]) / max(q.wot_nm(max(w_e, q.w_idle)), 1.0)
+            brake = HOLD_BRAKE_NM if frame.accel_pedal <= 0.0 else max(0.0, -t_w)
+        elif cfg in ("engine", "parallel"):
+            c1 = 1.0
+            mode = Mode.ENGINE_DRIVE
+            t_pm = 0.0
+            if cfg == "parallel":
+                c2 = 1.0
+                t_pm = self.t_pm[k]
+                x = self._x_for(t_pm, w_c, p)
+            t_aux, _ = q.aux_split(max(w_e, q.w_idle), True, c2 > 0.0)
+            if frame.c0_locked or w_c >= 0.98 * q.w_idle:
+                c0 = 1.0
+            else:  # launch: C0 slips and passes the demand, the engine near idle
+                c0 = min(1.0, max(0.02, max(t_c, 0.0) / self.c0_cap))
+            t_e = t_c + t_aux - t_pm
+            throttle = t_e / max(q.wot_nm(max(w_e, q.w_idle)), 1.0)
+            if t_w < 0.0:
+                mode, tier = Mode.FRICTION_BRAKING, BrakingTier.FRICTION_ONLY
+                t_e = q.drag_nm(w_e) if frame.engine_running else 0.0
+                brake = wheel_brake(t_c - t_e - t_pm + t_aux) if c0 > 0.5 else max(0.0, -t_w)
+        elif cfg == "hydraulic":
+            c0 = c1 = c2 = 1.0
+            turning = w_c >= q.w_idle
+            t_aux, _ = q.aux_split(w_c, turning, True)
+            req = t_c - q.drag_nm(w_c) + t_aux
+            if t_w >= 0.0:
+                mode = Mode.HYDRAULIC_DRIVE
+                t_pm = req
+            else:
+                mode, tier = Mode.BRAKING_HIGH, BrakingTier.HIGH
+                t_pm = max(self.t_pm[k], req)
+                brake = wheel_brake(req - t_pm)
+            x = self._x_for(t_pm, w_c, p)
+        elif cfg == "hydraulic_held":
+            c0 = c2 = 1.0
+            beta = q.beta
+            lc = q.lc
+            w_r = frame.ring_speed_radps
+            if t_w >= 0.0:
+                mode = Mode.HYDRAULIC_DRIVE
+                t_r = beta * t_c / (1.0 + beta - lc.mesh_driving)
+            else:
+                mode, tier = Mode.BRAKING_LOW, BrakingTier.LOW
+                full = beta * t_c / (1.0 + beta + lc.mesh_driven)
+                t_r = max(self.t_pm[k], full, -beta * q.breakaway_nm)
+                brake = wheel_brake(t_c - t_r * (1.0 + beta + lc.mesh_driven) / beta)
+            x = self._x_for(t_r, w_r, p)
+        else:  # friction
+            mode, tier = Mode.FRICTION_BRAKING, BrakingTier.FRICTION_ONLY
+            c1 = 1.0
+            brake = max(0.0, -t_w)
+        if v < STANDSTILL_MPS and frame.accel_pedal <= 0.0:
+            brake = max(brake, HOLD_BRAKE_NM)
+        if sync_throttle is not None:
+            throttle = sync_throttle
+        if p >= self.p_high and x * frame.pm_speed_radps < 0.0:  # full: the brakes take it
+            brake += max(0.0, -t_w) if t_w < 0.0 else 0.0
+            x = 0.0
+        start = want_on and not frame.engine_running and w_e < self.firing
+        cmd = CommandFrame(
+            engine_start_request=start,
+            fuel_enable=fuel,
+            throttle=min(1.0, max(0.0, throttle)) if fuel else 0.0,
+            c0_capacity_cmd=c0,
+            c1_capacity_cmd=c1,
+            c2_capacity_cmd=c2,
+            pm_displacement_cmd=max(-1.0, min(1.0, x)),
+            friction_brake_torque_nm=min(brake, 60000.0),
+            requested_gear=self.last_gear,
+        )
+        return cmd, Diagnostics(int(mode), 0, 0, int(tier))
+
+
+def replay(
+    dp: DpResult, cycle: Cycle, calibration: str = "baseline", vehicle: str = "zk6126hg"
+) -> tuple[dict[str, Any], Any]:
+    """The DP schedule ``dp`` of ``cycle`` through the closed loop (10 ms, the bench's driver);
+    the run's metrics with the bench's accounting (store correction added) and its log."""
+    setup = prepare(cycle, calibration=calibration, vehicle=vehicle, baseline=False)
+
+    def follower(_controller: Any) -> DpFollower:
+        return DpFollower(dp, setup.calibration, setup.params)
+
+    out = run_one(setup, setup.calibration, "dp_follower", "dp_follower", wrap_controller=follower)
+    m = out.metrics.as_dict()
+    add_aux_fields(m, out.loop.log, setup.params)
+    return m, out.loop.log
