@@ -47,6 +47,9 @@ START_AHEAD_STEPS = 2  # start the engine this many DP steps before the schedule
 SYNC_RADPS = 15.0  # C1 is applied once the running engine is this close to carrier speed
 SYNC_GAIN = 0.02  # throttle per rad/s of speed error while the engine runs up to the carrier
 P_MARGIN_PA = 0.2e6  # the follower keeps the accumulator this far inside [p_min, p_max]
+LAUNCH_TORQUE_SHARE = 0.8  # of WOT at idle: what a slipping C0 may take from the engine
+MIN_ON_S = 3.0  # a started engine stays fuelled this long while the bus moves (no chatter)
+RING_CAP_SHARE = 0.95  # of beta x breakaway torque: the held engine's reaction, with a margin
 ENGINE_ON_CONFIGS = frozenset({"engine", "parallel", "hybrid"})
 
 
@@ -66,6 +69,8 @@ class DpFollower:
         self.r = float(params.vehicle.tyre_radius_m)
         self.c0_cap = float(params.clutches.c0.kinetic_capacity_nm)
         self.firing = float(params.engine.firing_speed_rpm) * math.pi / 30.0
+        self.stall = float(params.engine.stall_speed_rpm) * math.pi / 30.0
+        self.ring_cap = RING_CAP_SHARE * self.q.beta * self.q.breakaway_nm
         acc = params.accumulator
         self.p_low = float(acc.p_min_pa) + P_MARGIN_PA
         self.p_high = float(acc.p_max_pa) - P_MARGIN_PA
@@ -75,6 +80,7 @@ class DpFollower:
         self.tick = 0
         self.last_gear = 1
         self.prev_off = "standstill_off"
+        self.keep_on_until = -1  # tick until which a started engine stays fuelled
 
     # ------------------------------------------------------------------ helpers
     def _wheel_torque(self, frame: SensorFrame) -> float:
@@ -174,10 +180,13 @@ class DpFollower:
                 t_pm = self.t_pm[k]
                 x = self._x_for(t_pm, w_c, p)
             t_aux, _ = q.aux_split(max(w_e, q.w_idle), True, c2 > 0.0)
-            if frame.c0_locked or w_c >= 0.98 * q.w_idle:
+            if w_c < q.w_idle and (not frame.engine_running or w_e < self.stall):
+                c0 = 0.0  # below idle an engine not yet running is cranked with C0 open
+            elif frame.c0_locked or w_c >= 0.98 * q.w_idle:
                 c0 = 1.0
             else:  # launch: C0 slips and passes the demand, the engine near idle
-                c0 = min(1.0, max(0.02, max(t_c, 0.0) / self.c0_cap))
+                t_slip = min(max(t_c, 0.0), LAUNCH_TORQUE_SHARE * q.wot_nm(q.w_idle) - t_aux)
+                c0 = min(1.0, max(0.02, t_slip / self.c0_cap))
             t_e = t_c + t_aux - t_pm
             throttle = t_e / max(q.wot_nm(max(w_e, q.w_idle)), 1.0)
             if t_w < 0.0:
@@ -204,11 +213,13 @@ class DpFollower:
             w_r = frame.ring_speed_radps
             if t_w >= 0.0:
                 mode = Mode.HYDRAULIC_DRIVE
-                t_r = beta * t_c / (1.0 + beta - lc.mesh_driving)
+                # never more ring torque than the resting engine's breakaway torque reacts
+                # (beyond it the sun breaks away and spins backwards)
+                t_r = min(beta * t_c / (1.0 + beta - lc.mesh_driving), self.ring_cap)
             else:
                 mode, tier = Mode.BRAKING_LOW, BrakingTier.LOW
                 full = beta * t_c / (1.0 + beta + lc.mesh_driven)
-                t_r = max(self.t_pm[k], full, -beta * q.breakaway_nm)
+                t_r = max(self.t_pm[k], full, -self.ring_cap)
                 brake = wheel_brake(t_c - t_r * (1.0 + beta + lc.mesh_driven) / beta)
             x = self._x_for(t_r, w_r, p)
         else:  # friction
@@ -222,7 +233,13 @@ class DpFollower:
         if p >= self.p_high and x * frame.pm_speed_radps < 0.0:  # full: the brakes take it
             brake += max(0.0, -t_w) if t_w < 0.0 else 0.0
             x = 0.0
-        start = want_on and not frame.engine_running and w_e < self.firing
+        # a started engine is kept fuelled for MIN_ON_S while the bus moves
+        if fuel and frame.engine_running and self.keep_on_until < self.tick:
+            self.keep_on_until = self.tick + round(MIN_ON_S / self.period)
+        if not fuel and frame.engine_running and self.tick <= self.keep_on_until and not standing:
+            fuel = want_on = True
+        # the starter stays on until the fired engine is above its stall speed
+        start = want_on and w_e < (self.stall if frame.engine_running else self.firing)
         cmd = CommandFrame(
             engine_start_request=start,
             fuel_enable=fuel,
