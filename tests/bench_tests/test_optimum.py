@@ -354,3 +354,20 @@ def test_optimum_json_fields(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     ] * (1 - 1e-9)
     assert s["fuel_l_per_100km"] < s["rule_based"]["fuel_l_per_100km_corrected"]
     assert "DP" in capsys.readouterr().out
+
+
+def test_follower_replays_the_schedule_in_the_closed_loop(params: VehicleParams, short_cbd) -> None:  # type: ignore[no-untyped-def]
+    """The DP's schedule through the real plant and driver: the trace is held, the engine is
+    started about as often as the schedule says, and the closed loop cannot beat the bound."""
+    from bench.optimum.follower import replay
+
+    result, _ = dp(params, short_cbd)
+    m, log = replay(result, short_cbd)
+    assert m["trace_rms_kmh"] < 2.0
+    assert abs(m["engine_starts"] - result.restarts) <= 2
+    rho = params.engine.fuel_density_g_per_l
+    dp_l100 = result.fuel_g_corrected / rho * 100.0 / result.distance_km
+    assert m["fuel_l_per_100km_corrected"] > dp_l100
+    # the follower drove the DP's configurations: hydraulic drive with the engine at rest
+    held = np.asarray(log["sensor.c1_locked"]) == 0
+    assert held.mean() > 0.05
