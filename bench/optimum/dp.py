@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -217,6 +217,10 @@ class DpResult:
     capped_time_s: float = 0.0
     shortfall_mj: float = 0.0
     positive_wheel_work_mj: float = 0.0
+    # the recursion itself, for a closed-loop follower (bench.optimum.follower): the optimiser
+    # and the value function (steps + 1, engine state, grid)
+    optimiser: Optimiser | None = field(default=None, repr=False)
+    value_g: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def fuel_g_corrected(self) -> float:
@@ -555,6 +559,8 @@ def solve(
         capped_time_s=float(np.count_nonzero(short)) * opt.dt,
         shortfall_mj=float(short.sum()) / 1e6,
         positive_wheel_work_mj=opt.positive_wheel_work_j() / 1e6,
+        optimiser=opt,
+        value_g=j_all,
     )
     if result.objective_g >= BIG * 0.5:
         raise OptimumError(
@@ -572,6 +578,19 @@ def _min_rows(tot: np.ndarray, mask: np.ndarray, n: int) -> np.ndarray:
 
 def _node(opt: Optimiser) -> int:
     return round((opt.v0 - opt.v_grid[0]) / opt.dv)
+
+
+def best_control(
+    opt: Optimiser, value_g: np.ndarray, k: int, volume_m3: float, engine_on: int
+) -> tuple[Rows, int]:
+    """The DP's control of step ``k`` at the state (``volume_m3``, ``engine_on``): the rows of
+    the step evaluated there and the index of the one minimising cost + value of the next step
+    (the restart fuel added to an off -> on change)."""
+    q = opt.plant
+    rows = opt.evaluate(k, np.array([volume_m3]), np.array([q.pressure_at(volume_m3)]))
+    tot = rows.cost[:, 0] + opt.interp_rows(value_g[k + 1], rows.on, rows.v_next)[:, 0]
+    tot = tot + np.where((rows.on == 1) & (engine_on == 0), opt.restart_g, 0.0)
+    return rows, int(np.argmin(tot))
 
 
 def _initial_engine(opt: Optimiser) -> int:

@@ -35,11 +35,12 @@ import numpy as np
 
 from bench.aux_energy import add_aux_fields
 from bench.cycles import Cycle
-from bench.optimum.dp import DpResult
+from bench.optimum.dp import CONFIGS, DpResult, best_control
 from bench.optimum.model import QuasiStaticPlant
 from bench.simulate import pedal_map, prepare, run_one
 from controller.modes import BrakingTier, Mode
 from controller.signals import CommandFrame, Diagnostics, SensorFrame
+from plant.accumulator import density_molpl
 
 HOLD_BRAKE_NM = 20000.0  # friction-brake torque holding the bus at standstill (N m)
 STANDSTILL_MPS = 0.05
@@ -48,6 +49,7 @@ SYNC_RADPS = 15.0  # C1 is applied once the running engine is this close to carr
 SYNC_GAIN = 0.02  # throttle per rad/s of speed error while the engine runs up to the carrier
 P_MARGIN_PA = 0.2e6  # the follower keeps the accumulator this far inside [p_min, p_max]
 LAUNCH_TORQUE_SHARE = 0.8  # of WOT at idle: what a slipping C0 may take from the engine
+MIN_SHIFT_GAP_S = 3.0  # the follower holds a gear at least this long (DP shifts are free)
 MIN_ON_S = 3.0  # a started engine stays fuelled this long while the bus moves (no chatter)
 RING_CAP_SHARE = 0.95  # of beta x breakaway torque: the held engine's reaction, with a margin
 ENGINE_ON_CONFIGS = frozenset({"engine", "parallel", "hybrid"})
@@ -56,8 +58,11 @@ ENGINE_ON_CONFIGS = frozenset({"engine", "parallel", "hybrid"})
 class DpFollower:
     """Closed-loop replay of a :class:`bench.optimum.dp.DpResult` (module docstring)."""
 
-    def __init__(self, dp: DpResult, calibration: Any, params: Any) -> None:
+    def __init__(self, dp: DpResult, calibration: Any, params: Any, feedback: bool = True) -> None:
         self.q = QuasiStaticPlant(params)
+        self.dp = dp
+        self.feedback = feedback
+        self.moles = self.q.moles
         tr = dp.trajectory
         self.config = list(tr.config)
         self.gear = [int(g) for g in tr.gear]
@@ -76,7 +81,27 @@ class DpFollower:
         self.p_high = float(acc.p_max_pa) - P_MARGIN_PA
         self.reset()
 
+    def _replan(self, k: int, frame: SensorFrame) -> None:
+        """At the start of DP step ``k``: the DP's best control at the measured state (the gas
+        volume from the measured pressure and gas temperature, the engine running or not),
+        against the DP's value function: the schedule as a feedback policy."""
+        opt, value = self.dp.optimiser, self.dp.value_g
+        if opt is None or value is None or not self.feedback:
+            return
+        volume = self.moles / (
+            density_molpl(frame.accumulator_pressure_pa, frame.accumulator_gas_temperature_k)
+            * 1000.0
+        )
+        volume = min(max(volume, float(opt.v_grid[0])), float(opt.v_grid[-1]))
+        rows, r = best_control(opt, value, k, volume, int(frame.engine_running))
+        self.config[k] = CONFIGS[int(rows.config[r])]
+        self.gear[k] = int(rows.gear[r])
+        self.on[k] = bool(rows.on[r])
+        self.t_pm[k] = float(rows.pm_torque[r, 0])
+
     def reset(self) -> None:
+        self.step_k = -1
+        self.last_shift_tick = -(10**9)
         self.tick = 0
         self.last_gear = 1
         self.prev_off = "standstill_off"
@@ -108,13 +133,24 @@ class DpFollower:
         q = self.q
         k = min(int(self.tick * self.period / self.dt_dp + 1e-9), len(self.config) - 1)
         self.tick += 1
+        if k != self.step_k:
+            self.step_k = k
+            self._replan(k, frame)
         cfg = self.config[k]
         if cfg == "hybrid":
             cfg = "engine"
         ahead = min(k + START_AHEAD_STEPS, len(self.config) - 1)
         want_on = self.on[k] or (self.on[ahead] and not self.config[ahead].startswith("stand"))
-        if self.gear[k] > 0:
-            self.last_gear = self.gear[k]
+        g_dp = self.gear[k]
+        if g_dp > 0 and g_dp != self.last_gear:
+            # the DP changes gear for free every step; the gearbox needs shift_time_s in
+            # neutral: a change waits MIN_SHIFT_GAP_S after the last one unless the gear the bus
+            # is in would over-speed the engine or the P/M
+            w_now = frame.carrier_speed_radps
+            forced = w_now > 0.95 * self.q.w_engine_max or (frame.gear == 0 and v_is_low(frame))
+            if forced or self.tick - self.last_shift_tick >= round(MIN_SHIFT_GAP_S / self.period):
+                self.last_gear = g_dp
+                self.last_shift_tick = self.tick
         w_e = frame.engine_speed_radps
         w_c = frame.carrier_speed_radps
         sync_throttle = None
@@ -222,6 +258,8 @@ class DpFollower:
                 t_r = max(self.t_pm[k], full, -self.ring_cap)
                 brake = wheel_brake(t_c - t_r * (1.0 + beta + lc.mesh_driven) / beta)
             x = self._x_for(t_r, w_r, p)
+            if w_e < -1.0:  # the sun broke away backwards: no ring torque until it stops
+                x = 0.0
         else:  # friction
             mode, tier = Mode.FRICTION_BRAKING, BrakingTier.FRICTION_ONLY
             c1 = 1.0
@@ -254,15 +292,23 @@ class DpFollower:
         return cmd, Diagnostics(int(mode), 0, 0, int(tier))
 
 
+def v_is_low(frame: SensorFrame) -> bool:
+    return frame.vehicle_speed_mps < 1.0
+
+
 def replay(
-    dp: DpResult, cycle: Cycle, calibration: str = "baseline", vehicle: str = "zk6126hg"
+    dp: DpResult,
+    cycle: Cycle,
+    calibration: str = "baseline",
+    vehicle: str = "zk6126hg",
+    feedback: bool = True,
 ) -> tuple[dict[str, Any], Any]:
     """The DP schedule ``dp`` of ``cycle`` through the closed loop (10 ms, the bench's driver);
     the run's metrics with the bench's accounting (store correction added) and its log."""
     setup = prepare(cycle, calibration=calibration, vehicle=vehicle, baseline=False)
 
     def follower(_controller: Any) -> DpFollower:
-        return DpFollower(dp, setup.calibration, setup.params)
+        return DpFollower(dp, setup.calibration, setup.params, feedback)
 
     out = run_one(setup, setup.calibration, "dp_follower", "dp_follower", wrap_controller=follower)
     m = out.metrics.as_dict()
