@@ -77,11 +77,13 @@ class OptimumError(ValueError):
 @dataclass(frozen=True)
 class DpOptions:
     """What the DP may use. ``hydraulics=False``: no P/M (the conventional bus);
-    ``engine_stop=False``: the engine never stops (no start-stop)."""
+    ``engine_stop=False``: the engine never stops (no start-stop); ``hybrid=False``: no
+    hybrid drive (to measure what it is worth)."""
 
     grid: int = DEFAULT_GRID
     hydraulics: bool = True
     engine_stop: bool = True
+    hybrid: bool = True  # the speed coupling (C1 open, engine fuelled); False: never
 
 
 @dataclass
@@ -472,7 +474,7 @@ class Optimiser:
                             w_pm=w_r,
                             store=store,
                         )
-            if hyd and t_c > 0.0:
+            if hyd and self.options.hybrid and t_c > 0.0:
                 # C1 open, C2 on, engine fuelled at a chosen speed: the speed coupling.
                 t_s = t_c / (1.0 + beta)
                 t_r = beta * t_s
