@@ -40,6 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--grid", type=int, default=DEFAULT_GRID)
     ap.add_argument("--dt-s", type=float, default=DEFAULT_DT_S)
     ap.add_argument("--verify", action="store_true")
+    ap.add_argument("--cycles", nargs="*", help="with --verify: labels to run (default: all)")
     args = ap.parse_args(argv)
     try:
         cycle = cycles.resolve_cycle(args.cycle, warn=False)
@@ -51,7 +52,8 @@ def main(argv: list[str] | None = None) -> int:
     dp, _ = optimise(cycle, dt_s=args.dt_s, grid=args.grid, params=params)
     n = dp.trajectory.gear.size
     print(
-        f"{cycle.name}: {n} steps of {args.dt_s:g} s, grid {dp.grid}: run time "
+        f"{cycle.name}: {n} steps of {args.dt_s:g} s, grid {dp.options.grid} ({dp.grid} nodes): "
+        f"run time "
         f"{dp.run_time_s:.1f} s ({1e3 * dp.run_time_s / n:.2f} ms per step; target <= 60 s), "
         f"DP {litres_per_100km(dp.fuel_g_corrected, rho, dp.distance_km):.2f} l/100 km corrected "
         f"(commit {_commit()})"
@@ -66,6 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("|---|---|---|---|---|---|---|---|")
     for label, c in cycles.reference_cycles(SHARED_CYCLES):
+        if args.cycles and label not in args.cycles:
+            continue
         full, _ = optimise(c, dt_s=args.dt_s, grid=args.grid, params=params)
         half, _ = optimise(
             c, dt_s=args.dt_s, options=DpOptions(grid=(args.grid + 1) // 2), params=params
@@ -79,9 +83,9 @@ def main(argv: list[str] | None = None) -> int:
                 grid=args.grid,
                 params=params.model_copy(update={"accumulator": acc}),
             )
-            by_volume.append(litres_per_100km(r.objective_g, rho, r.distance_km))
-        f_full = litres_per_100km(full.objective_g, rho, full.distance_km)
-        f_half = litres_per_100km(half.objective_g, rho, half.distance_km)
+            by_volume.append(litres_per_100km(r.fuel_g_corrected, rho, r.distance_km))
+        f_full = litres_per_100km(full.fuel_g_corrected, rho, full.distance_km)
+        f_half = litres_per_100km(half.fuel_g_corrected, rho, half.distance_km)
         mono = all(b <= a * 1.005 for a, b in itertools.pairwise(by_volume))
         print(
             f"| {label} | {f_full:.2f} | {f_half:.2f} | {100 * (f_half / f_full - 1):+.2f} | "

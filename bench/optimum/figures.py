@@ -38,7 +38,7 @@ def write_figures(r: Any, folder: Path) -> list[Path]:
     tr = dp.trajectory
     log = r.rule_log
     t_dp = tr.time_s
-    title = f"{dp.cycle}: DP (grid {dp.grid}, {dp.dt_s:g} s)"
+    title = f"{dp.cycle}: DP (grid {dp.options.grid}, {dp.dt_s:g} s)"
     if r.rule_based is not None:
         title += f" vs rule-based ({r.calibration})"
     paths = []
