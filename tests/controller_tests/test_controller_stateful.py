@@ -7,6 +7,9 @@ single step:
 
 - no clutch C1/C2 is newly applied with its slip above the calibrated tolerance (C0 is the
   launch clutch: it slips under control by design);
+- a clutch is newly applied only once every clutch the mode releases has its pressure down
+  (``release_pressure_bar``) or has been released for ``release_timeout_s`` (each run
+  draws how fast released pressures fall, down to stuck, so that both branches are reached);
 - no P/M motoring at or below p_min, no pumping at or above p_max;
 - the clutch commands match the mode table (OFF -> 0; ON -> 0 or 1, and 1 outside the sequence
   phases); never an engage and a release in the same tick;
@@ -93,16 +96,31 @@ class ControllerMachine(RuleBasedStateMachine):
         self.frames: list[SensorFrame] = []
         self.outputs: list[tuple[CommandFrame, Diagnostics]] = []
         self.prev: CommandFrame | None = None
+        # released clutch pressure: decay factor per tick (0: the stand-in's instant drain)
+        self.decay = 0.0
+        self.p_clutch = [0.0, 0.0, 0.0]
+        # per clutch: first tick of its current release (commanded 0, pressure not yet down),
+        # None when not releasing or when a glitch made the run unknown
+        self.release_start: list[int | None] = [None, None, None]
 
-    @initialize(name=st.sampled_from(["baseline", "conventional"]))
-    def choose_calibration(self, name: str) -> None:
+    @initialize(
+        name=st.sampled_from(["baseline", "conventional"]),
+        decay=st.sampled_from([0.0, 0.8, 0.95, 1.0]),
+    )
+    def choose_calibration(self, name: str, decay: float = 0.0) -> None:
+        """The calibration, and how fast a released clutch's pressure falls: by ``decay`` a
+        tick (0: at once, as the stand-in; 0.8 and 0.95: down before / about at the release
+        timeout; 1: stuck up, released by the timeout only)."""
         self.name = name
         self._setup()
+        self.decay = decay
 
     # --- one checked step ----------------------------------------------------------------
 
     def _step(self, raw: dict[str, object] | None = None) -> tuple[CommandFrame, Diagnostics]:
         frame = self.act.frame(self.inputs)
+        if self.decay > 0.0:
+            frame = self._drain(frame)
         if raw:
             frame = dataclasses.replace(frame, **raw)  # type: ignore[arg-type]
         cmd, diag = self.ctl.step(frame)
@@ -112,6 +130,59 @@ class ControllerMachine(RuleBasedStateMachine):
         self.outputs.append((cmd, diag))
         self.prev = cmd
         return cmd, diag
+
+    def _drain(self, f: SensorFrame) -> SensorFrame:
+        """Released clutch pressures fall with ``self.decay`` per tick (1: stuck)."""
+        full = (f.c0_pressure_pa, f.c1_pressure_pa, f.c2_pressure_pa)
+        p = self.p_clutch
+        for i in range(3):
+            p[i] = full[i] if full[i] >= p[i] else p[i] * self.decay
+        return dataclasses.replace(f, c0_pressure_pa=p[0], c1_pressure_pa=p[1], c2_pressure_pa=p[2])
+
+    def _check_release_before_engage(
+        self,
+        f: SensorFrame,
+        mode: Mode,
+        sub: SubState,
+        caps: tuple[float, float, float],
+        prev: tuple[float, float, float],
+    ) -> None:
+        """No clutch newly applied while one the mode releases still has its pressure up,
+        unless that release has lasted release_timeout_s."""
+        c = self.c
+        k = len(self.outputs)  # this tick's index
+        pressures = (f.c0_pressure_pa, f.c1_pressure_pa, f.c2_pressure_pa)
+        configs = [MODE_CLUTCHES[mode]]
+        if mode is Mode.STANDSTILL:
+            configs.append(STANDSTILL_ENGINE_OFF)
+        released = [
+            all(cfg[j] is Clutch.OFF for cfg in configs)
+            and sub not in (SubState.ENGINE_STOPPING, SubState.STOP_TO_RESTART)
+            for j in range(3)
+        ]
+        up = [False, False, False]
+        for j in range(3):
+            pj = pressures[j]
+            start = self.release_start[j]
+            up[j] = caps[j] == 0.0 and (prev[j] > 0.0 or not _finite(pj) or pj > c.release_pa)
+            if not up[j]:
+                self.release_start[j] = None
+            elif not (_finite(pj) and 0.0 <= pj <= 3.0e6):
+                self.release_start[j] = -1  # substituted by the monitor: this run is unknown
+            elif start is None:
+                self.release_start[j] = k
+        for i in range(3):
+            if not (prev[i] == 0.0 and caps[i] > 0.0):
+                continue
+            for j in range(3):
+                start = self.release_start[j]
+                if j == i or not released[j] or not up[j] or start is None or start < 0:
+                    continue
+                assert k - start >= c.release_timeout_ticks - 1, (
+                    f"C{i} applied {k - start} ticks after C{j}'s release at "
+                    f"{pressures[j] / 1e5:.2f} bar ({Mode(mode).name}, {sub.name})"
+                )
+                event("engaged after a release by time")
 
     def _check(self, f: SensorFrame, cmd: CommandFrame, diag: Diagnostics) -> None:
         c = self.c
@@ -151,6 +222,7 @@ class ControllerMachine(RuleBasedStateMachine):
         for i, (a, b) in zip((1, 2), slips, strict=True):
             if prev[i] == 0.0 and caps[i] > 0.0 and _finite(a, b):
                 assert abs(a - b) <= c.slip_tol_radps + 1e-9, f"C{i} applied at slip {a - b}"
+        self._check_release_before_engage(f, mode, sub, caps, prev)
         # never an engage and a release in the same tick
         engaged = any(prev[i] == 0.0 and caps[i] > 0.0 for i in range(3))
         released = any(prev[i] > 0.0 and caps[i] == 0.0 for i in range(3))
