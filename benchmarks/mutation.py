@@ -29,6 +29,8 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import math
+import os
 import random
 import re
 import shutil
@@ -55,6 +57,8 @@ MODULES = [
     "controller/output_guards.py",
     "controller/shifting.py",
     "controller/starter.py",
+    "controller/fault_policy.py",
+    "controller/hill_hold.py",
 ]
 TABLE = "controller/machine.py"
 # cosmic-ray operators kept: the single-point faults an engineer makes (see the docstring)
@@ -63,16 +67,26 @@ KEEP = re.compile(
     r"|AddNot|ReplaceUnaryOperator_Delete_Not|ReplaceAndWithOr|ReplaceOrWithAnd"
     r"|ReplaceTrueWithFalse|ReplaceFalseWithTrue|NumberReplacer)$"
 )
-TEST_COMMAND = (
-    f"{sys.executable} -m pytest -x -q -p no:cacheprovider "
-    "tests/controller_tests/test_controller_scenarios.py "
-    "tests/controller_tests/test_controller_edges.py "
-    "tests/controller_tests/test_controller_stateful.py "
-    "tests/controller_tests/test_controller_units.py "
-    "tests/controller_tests/test_controller_calibration.py "
-    "tests/controller_tests/test_scenario_file.py "
-    "tests/controller_tests/test_fault_ranges.py"
-)
+# The fastest killers first, with -x: a killed mutant costs the tests up to the first failure,
+# a survivor the whole list (about 75 s on the loaded 2-core machine). The closed-loop bench
+# tests are not run (they killed none of the survivors of the hand-run campaign); the README
+# chart and law-table checks do not count.
+TESTS = [
+    "tests/controller_tests/test_output_guards.py",
+    "tests/controller_tests/test_fault_ranges.py",
+    "tests/controller_tests/test_fault_reaction.py",
+    "tests/controller_tests/test_no_false_faults_rules.py",
+    "tests/controller_tests/test_shift_unloading.py",
+    "tests/controller_tests/test_controller_edges.py",
+    "tests/controller_tests/test_controller_scenarios.py",
+    "tests/controller_tests/test_controller_units.py",
+    "tests/controller_tests/test_controller_calibration.py",
+    "tests/controller_tests/test_scenario_file.py",
+    "tests/controller_tests/test_controller_stateful.py",
+]
+TEST_COMMAND = f"{sys.executable} -m pytest -x -q -p no:cacheprovider " + " ".join(TESTS)
+# the stateful test in its quicker profile (30 examples x 30 steps, derandomized)
+TEST_ENV = {"HHB_HYPOTHESIS_PROFILE": "hhb-controller-dev"}
 # (module, operator, enclosing definition, the mutated line's text stripped) -> why no behaviour
 # can tell the mutant apart
 EQUIVALENT: dict[tuple[str, str, str, str], str] = {
@@ -245,7 +259,12 @@ def table_mutants(source: str) -> list[tuple[Mutant, str]]:
 def _run_tests(work: Path, timeout_s: float) -> str:
     try:
         r = subprocess.run(
-            TEST_COMMAND.split(), cwd=work, capture_output=True, text=True, timeout=timeout_s
+            [t for t in TEST_COMMAND.split() if (work / t).exists() or not t.startswith("tests/")],
+            cwd=work,
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            env={**os.environ, **TEST_ENV},
         )
     except subprocess.TimeoutExpired:
         return "incompetent"
@@ -292,7 +311,15 @@ def main(argv: list[str] | None = None) -> int:
         help="N mutants drawn from all modules and the table together (0: use --sample)",
     )
     ap.add_argument("--seed", type=int, default=1, help="seed of the sample")
-    ap.add_argument("--timeout", type=float, default=600.0, help="s per mutant's test run")
+    ap.add_argument("--timeout", type=float, default=240.0, help="s per mutant's test run")
+    ap.add_argument(
+        "--full",
+        nargs="*",
+        default=None,
+        metavar="MODULE",
+        help="with --sample-total: these modules (and the table, unless --no-table) run in full,"
+        " the sample is drawn from the rest",
+    )
     ap.add_argument("--json", type=Path, help="write every mutant and its outcome here")
     ap.add_argument("--keep", action="store_true", help="keep the scratch copy")
     ap.add_argument(
@@ -343,8 +370,12 @@ def main(argv: list[str] | None = None) -> int:
         jobs.extend(picked_t)
     generated = len(jobs)
     if 0 < args.sample_total < len(jobs):
-        jobs = rng.sample(jobs, args.sample_total)
+        full = set(args.full or ())
+        fixed = [j for j in jobs if j[0].module in full or (j[0].module == TABLE and full)]
+        rest = [j for j in jobs if j not in fixed]
+        jobs = fixed + rng.sample(rest, min(args.sample_total, len(rest)))
         jobs.sort(key=lambda j: (j[0].module, j[0].line))
+        print(f"in full: {len(fixed)}; sampled: {min(args.sample_total, len(rest))} of {len(rest)}")
     print(f"running {len(jobs)} of {generated} mutants")
     for k, (m, source) in enumerate(jobs, 1):
         t0 = time.perf_counter()
@@ -361,6 +392,14 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
     report = summarise([m for m, _ in jobs])
+    if args.full is not None and args.sample_total:
+        # the modules run in full and the random sample of the rest, each with its own figure
+        whole = set(args.full)
+        for key, part in (
+            ("in_full", [m for m, _ in jobs if m.module in whole or m.module == TABLE]),
+            ("sample", [m for m, _ in jobs if not (m.module in whole or m.module == TABLE)]),
+        ):
+            report[key] = {k: v for k, v in summarise(part).items() if k != "mutants"}
     report["generated"] = generated
     report["seed"] = args.seed
     print(json.dumps({k: v for k, v in report.items() if k != "mutants"}, indent=1))
@@ -370,6 +409,17 @@ def main(argv: list[str] | None = None) -> int:
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)
     return 0
+
+
+def wilson95(k: int, n: int) -> list[float] | None:
+    """95 % Wilson score interval of a proportion k/n, in percent (for a sampled figure)."""
+    if n == 0:
+        return None
+    z = 1.959963984540054
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [round(100 * (centre - half), 1), round(100 * (centre + half), 1)]
 
 
 def summarise(mutants: list[Mutant]) -> dict[str, Any]:
@@ -390,6 +440,7 @@ def summarise(mutants: list[Mutant]) -> dict[str, Any]:
         "killed_pct_of_non_equivalent": 100.0 * killed / (killed + survived)
         if killed + survived
         else None,
+        "killed_pct_wilson95": wilson95(killed, killed + survived),
         "survivors": [asdict(m) for m in mutants if m.outcome == "survived"],
         "equivalent_mutants": [asdict(m) for m in mutants if m.outcome == "equivalent"],
         "mutants": [asdict(m) for m in mutants],
