@@ -102,14 +102,15 @@ def test_shift_to_the_tick_after_the_displacement_lag() -> None:
     assert math.isclose(x0, 0.8, rel_tol=1e-6)
     # first tick n (1-based) with x0 * a**n <= 0.05
     expected = math.ceil(math.log(0.05 / x0) / math.log(a))
-    held = 0
-    for n in range(1, 1000):
+    held = 0  # ticks the shift is held back
+    while True:
         gear, o = _ask_upshift(gate, c, 0.0)
         if gear == 2:
             break
         held += 1
         assert o.x == 0.0 and o.sub is SubState.SHIFTING
-    assert n == expected and held == expected - 1
+        assert held < 1000
+    assert held + 1 == expected
 
 
 def test_first_request_and_off() -> None:
