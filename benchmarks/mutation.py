@@ -328,6 +328,13 @@ def main(argv: list[str] | None = None) -> int:
         metavar="FILE",
         help="re-read a --json report and re-apply EQUIVALENT (after listing more); no run",
     )
+    ap.add_argument(
+        "--rerun",
+        type=Path,
+        metavar="FILE",
+        help="run again only the survivors of a --json report (same module, operator,"
+        " occurrence; the controller sources must not have moved since)",
+    )
     args = ap.parse_args(argv)
     if args.rescore is not None:
         old = json.loads(args.rescore.read_text(encoding="utf-8"))
@@ -351,6 +358,12 @@ def main(argv: list[str] | None = None) -> int:
         print("the unmutated tests do not pass in the scratch copy; nothing to measure")
         return 2
     jobs: list[tuple[Mutant, str | None]] = []
+    if args.rerun is not None:
+        old = json.loads(args.rerun.read_text(encoding="utf-8"))
+        wanted = {(m["module"], m["operator"], m["occurrence"]) for m in old["survivors"]}
+        args.modules = sorted({w[0] for w in wanted if w[0] != TABLE})
+        args.no_table = TABLE not in {w[0] for w in wanted}
+        args.sample = args.sample_total = 0
     for module in args.modules:
         if not (work / module).is_file():
             print(f"{module}: not in the tree, skipped")
@@ -368,6 +381,10 @@ def main(argv: list[str] | None = None) -> int:
         picked_t = rng.sample(tm, args.sample) if 0 < args.sample < len(tm) else tm
         print(f"{TABLE}: {len(tm)} table mutants, running {len(picked_t)}")
         jobs.extend(picked_t)
+    if args.rerun is not None:
+        jobs = [j for j in jobs if (j[0].module, j[0].operator, j[0].occurrence) in wanted]
+        for m, _ in jobs:  # the same mutant: its text must not have moved
+            assert any(m.text == o["text"] for o in old["survivors"]), m
     generated = len(jobs)
     if 0 < args.sample_total < len(jobs):
         full = set(args.full or ())
@@ -388,7 +405,8 @@ def main(argv: list[str] | None = None) -> int:
             m.equivalent = EQUIVALENT.get((m.module, m.operator, m.where, m.text), "")
             m.outcome = "equivalent" if m.equivalent else m.outcome
         print(
-            f"[{k}/{len(jobs)}] {m.outcome:11s} {m.module}:{m.line} {m.operator} {m.text}",
+            f"[{k}/{len(jobs)}] {m.outcome:11s} {m.seconds:5.0f} s {m.module}:{m.line} "
+            f"{m.operator} {m.text}",
             flush=True,
         )
     report = summarise([m for m, _ in jobs])
