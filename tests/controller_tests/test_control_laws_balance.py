@@ -1,0 +1,86 @@
+"""The braking and drive laws (controller/control_laws.py) split the demand exactly.
+
+Properties held for every P/M torque capacity ``kdp`` > 0, down to a fraction of a newton
+metre (an accumulator next to empty): the regenerative laws' P/M ring torque, engine drag and
+friction add up to the driver's braking demand at the wheels; the P/M pumps (never motors)
+and never beyond full displacement; the hydraulic drive law asks the P/M for the carrier
+demand plus the engine's drag. With ``kdp`` = 0 nothing is asked of the P/M.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+from test_output_guards import FRAME
+
+from controller import load_calibration
+from controller.compiled import CompiledCalibration
+from controller.control_laws import Outputs, hydraulic_drive, regen_c1_locked, regen_c1_open
+from controller.derived import Derived
+from controller.fault_policy import FaultPolicy
+from controller.sequencer import ClutchSequencer
+from controller.starter import Starter
+
+C = CompiledCalibration.from_calibration(load_calibration("baseline"))
+KDPS = [0.5, 1.0, 50.0, 1e3, 1e6]
+
+
+def _derived(kdp: float, brake_nm: float = 0.0, demand_nm: float = 0.0) -> Derived:
+    d = Derived()
+    d.update(FRAME, C)
+    d.kdp, d.brake_nm, d.carrier_demand_nm = kdp, brake_nm, demand_nm
+    return d
+
+
+def _law(law, d: Derived, **frame: object) -> Outputs:  # type: ignore[no-untyped-def]
+    f = replace(FRAME, **frame)  # type: ignore[arg-type]
+    o = Outputs()
+    o.begin(d.brake_nm)
+    seq = ClutchSequencer()
+    assert seq.sequenced
+    law(f, C, d, o, seq, Starter(FaultPolicy(C)))
+    return o
+
+
+@pytest.mark.parametrize("kdp", KDPS)
+def test_high_tier_pm_drag_and_friction_add_up_to_the_demand(kdp: float) -> None:
+    brake_nm = 3000.0
+    d = _derived(kdp, brake_nm=brake_nm)
+    o = _law(regen_c1_locked, d)
+    assert -1.0 <= o.x < 0.0  # pumping, within full displacement
+    ring_nm = -o.x * kdp
+    drag = C.drag_nm_at(FRAME.engine_speed_radps)
+    wheel = (ring_nm + drag) * d.ratio / C.eta_driveline + o.friction
+    assert wheel == pytest.approx(brake_nm, rel=1e-12)
+    if kdp <= 1.0:
+        assert o.x == -1.0  # the little there is, all of it
+
+
+@pytest.mark.parametrize("kdp", KDPS)
+def test_low_middle_tier_pm_and_friction_add_up_to_the_demand(kdp: float) -> None:
+    brake_nm = 3000.0
+    d = _derived(kdp, brake_nm=brake_nm)
+    o = _law(regen_c1_open, d)
+    assert -1.0 <= o.x < 0.0
+    ring_nm = -o.x * kdp
+    wheel = ring_nm * (1.0 + C.beta) / C.beta * d.ratio / C.eta_driveline + o.friction
+    assert wheel == pytest.approx(brake_nm, rel=1e-12)
+
+
+@pytest.mark.parametrize("law", [regen_c1_locked, regen_c1_open])
+def test_regen_without_pm_capacity_is_friction_only(law) -> None:  # type: ignore[no-untyped-def]
+    d = _derived(0.0, brake_nm=3000.0)
+    o = _law(law, d)
+    assert o.x == 0.0 and o.friction == 3000.0
+
+
+@pytest.mark.parametrize("kdp", KDPS)
+def test_hydraulic_drive_asks_for_demand_plus_drag(kdp: float) -> None:
+    demand = 400.0
+    d = _derived(kdp, demand_nm=demand)
+    o = _law(hydraulic_drive, d)
+    expected = (demand + C.drag_nm_at(FRAME.engine_speed_radps)) / kdp
+    assert o.x == pytest.approx(expected, rel=1e-12)
+    assert _law(hydraulic_drive, _derived(0.0, demand_nm=demand)).x == 0.0
+    assert _law(hydraulic_drive, _derived(kdp, demand_nm=0.0)).x == 0.0
