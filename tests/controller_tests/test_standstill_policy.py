@@ -75,3 +75,33 @@ def test_too_little_pressure_lets_the_latch_go() -> None:
     # pressure back while the engine turns (cranking): not locked for engine-off
     targets, o = _decide(policy, engine_speed_radps=20.0)
     assert targets == MODE_CLUTCHES[Mode.STANDSTILL] and o.sub is SubState.ENGINE_STOPPING
+
+
+def _ticks_to_stop(c: CompiledCalibration, **frame: object) -> int:
+    """Ticks idling at standstill (engine running, the frame held) until the policy decides to
+    stop the engine (sub-state ENGINE_STOPPING)."""
+    policy = StandstillPolicy()
+    f = replace(STILL, engine_running=True, engine_speed_radps=c.idle_radps, **frame)  # type: ignore[arg-type]
+    d = Derived()
+    d.update(f, c)
+    for k in range(1, 10 * c.engine_stop_delay_ticks + 10):
+        o = Outputs()
+        policy.decide(Mode.STANDSTILL, f, c, d, o)
+        if o.sub is SubState.ENGINE_STOPPING:
+            return k
+        assert o.sub is SubState.IDLING and o.fuel and o.engine_wanted
+    raise AssertionError("never stopped")
+
+
+def test_engine_stop_delay_to_the_tick() -> None:
+    assert C.start_stop and C.engine_stop_delay_ticks > 1
+    assert _ticks_to_stop(C) == C.engine_stop_delay_ticks
+
+
+def test_conventional_start_stop_delay_to_the_tick() -> None:
+    c = CompiledCalibration.from_calibration(load_calibration("conventional_start_stop"))
+    assert c.starter_start_stop and c.engine_stop_delay_ticks > 1
+    # the brake held: no restart wanted, the engine stops after the delay
+    assert _ticks_to_stop(c, brake_pedal=max(c.brake_off, c.brake_on)) == (
+        c.engine_stop_delay_ticks
+    )
