@@ -329,6 +329,13 @@ def main(argv: list[str] | None = None) -> int:
         help="re-read a --json report and re-apply EQUIVALENT (after listing more); no run",
     )
     ap.add_argument(
+        "--resume",
+        type=Path,
+        metavar="LOG",
+        help="take the outcomes already printed in the progress log of an interrupted run with"
+        " the same arguments, and run only the rest",
+    )
+    ap.add_argument(
         "--rerun",
         type=Path,
         metavar="FILE",
@@ -393,14 +400,39 @@ def main(argv: list[str] | None = None) -> int:
         jobs = fixed + rng.sample(rest, min(args.sample_total, len(rest)))
         jobs.sort(key=lambda j: (j[0].module, j[0].line))
         print(f"in full: {len(fixed)}; sampled: {min(args.sample_total, len(rest))} of {len(rest)}")
-    print(f"running {len(jobs)} of {generated} mutants")
+    # run in a seeded random order, so that a run stopped early is still a random sample
+    # of the mutants drawn (the report is rewritten after each mutant)
+    rng.shuffle(jobs)
+    done: dict[tuple[str, int, str, str], tuple[str, float]] = {}
+    ambiguous: set[tuple[str, int, str, str]] = set()
+    if args.resume is not None:
+        pat = re.compile(r"^\[\d+/\d+\] (\w+) +([\d.]+) s (\S+?):(\d+) (\S+) (.*)$")
+        for row in args.resume.read_text(encoding="utf-8").splitlines():
+            hit = pat.match(row)
+            if hit:
+                outcome, secs, module, line, op, text = hit.groups()
+                key = (module, int(line), op, text)
+                # two occurrences on one line with different outcomes cannot be told apart
+                # in the log: run them again
+                if key in done and done[key][0] != outcome:
+                    ambiguous.add(key)
+                done[key] = (outcome, float(secs))
+        for key in ambiguous:
+            del done[key]
+    print(f"running {len(jobs)} of {generated} mutants ({len(done)} from {args.resume})")
+    ran: list[Mutant] = []
     for k, (m, source) in enumerate(jobs, 1):
         t0 = time.perf_counter()
-        if source is None:
+        key = (m.module, m.line, m.operator, m.text)
+        if key in done:
+            m.outcome, m.seconds = done[key]
+            m.outcome = "survived" if m.outcome == "equivalent" else m.outcome
+        elif source is None:
             m.outcome = run_cosmic_ray_mutant(work, m, args.timeout)
         else:
             m.outcome = run_table_mutant(work, source, args.timeout)
-        m.seconds = time.perf_counter() - t0
+        if key not in done:
+            m.seconds = time.perf_counter() - t0
         if m.outcome == "survived":
             m.equivalent = EQUIVALENT.get((m.module, m.operator, m.where, m.text), "")
             m.outcome = "equivalent" if m.equivalent else m.outcome
@@ -409,6 +441,9 @@ def main(argv: list[str] | None = None) -> int:
             f"{m.operator} {m.text}",
             flush=True,
         )
+        ran.append(m)
+        if args.json:
+            _write(args.json, ran, generated, args.seed, len(jobs))
     report = summarise([m for m, _ in jobs])
     if args.full is not None and args.sample_total:
         # the modules run in full and the random sample of the rest, each with its own figure
@@ -427,6 +462,14 @@ def main(argv: list[str] | None = None) -> int:
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)
     return 0
+
+
+def _write(path: Path, ran: list[Mutant], generated: int, seed: int, planned: int) -> None:
+    """The report so far (a run stopped early leaves the mutants it finished)."""
+    report = summarise(ran)
+    report.update(generated=generated, seed=seed, planned=planned, finished=len(ran))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
 
 
 def wilson95(k: int, n: int) -> list[float] | None:
