@@ -320,10 +320,17 @@ class ControllerMachine(RuleBasedStateMachine):
                 "implausible",
                 "overpressure",
                 "pm_overspeed",
-                # "clutch" held out (open, issue 12): with every clutch forced open from some
-                # standstill states the C1 reconnect plan restarts the lock timeout and no
-                # sequencing occurrence is confirmed within the retry budget; the policy itself
-                # is held by test_fault_reaction and the scenarios (CLUTCH_RETRY, degraded)
+                # "clutch" held out (open, issue 12). Looked into at main d47ac16: with every
+                # clutch forced open at a crawl or at standstill, c1_reconnect keeps C1 at HOLD
+                # (no lock timeout runs, nothing is confirmed) until engine and carrier are at
+                # rest, and has the bus held with the friction brake to get there; the
+                # stand-in's vehicle speed is an input that the brake never stops, so it waits
+                # for ever (ENGINE_DRIVE / STOP_TO_RESTART). With the hold brake emulated (the
+                # speed input set to 0 while friction >= hold_nm) that case confirms the
+                # occurrence at tick 601, but Hypothesis still finds standstill cases (the
+                # conventional calibration after key cycles and a NaN burst) 1 tick past the
+                # budget below; not chased further, no controller change. On a slope the hold
+                # brake cannot hold, the wait would be real: a question for the reconnect plan
             ]
         )
     )
