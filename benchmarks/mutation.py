@@ -109,6 +109,36 @@ EQUIVALENT: dict[tuple[str, str, str, str], str] = {
         "__init__",
         "self.engine_wanted = False",
     ): ("StandstillPolicy.decide sets engine_wanted on every tick before anything reads it"),
+    **{
+        ("controller/faults.py", "core/NumberReplacer", "", line): (
+            "a valid bound moved inwards by 1 where it equals the nominal bound: a value is "
+            "checked against the nominal range first and passed on when inside it, so the "
+            "valid bound is only ever compared with values already outside the nominal one "
+            "(the outward move, and every other number of the row, are killed by "
+            "test_fault_ranges)"
+        )
+        for line in (
+            '("c0_pressure_pa", -0.2e6, 3.0e6, 0.0, 3.0e6, 0.0),',
+            '("c1_pressure_pa", -0.2e6, 3.0e6, 0.0, 3.0e6, 0.0),',
+            '("c2_pressure_pa", -0.2e6, 3.0e6, 0.0, 3.0e6, 0.0),',
+            '("accumulator_pressure_pa", -0.2e6, 45.0e6, 0.0, 45.0e6, 0.0),',
+            '("pm_speed_radps", -450.0, 450.0, -450.0, 450.0, 0.0),',
+            '("ring_speed_radps", -450.0, 450.0, -450.0, 450.0, 0.0),',
+            '("carrier_speed_radps", -50.0, 320.0, -50.0, 320.0, 0.0),',
+            '("accumulator_gas_temperature_k", 200.0, 450.0, 200.0, 450.0, 300.0),',
+            '("engine_speed_radps", -20.0, 320.0, 0.0, 320.0, 0.0),',
+            '("vehicle_speed_mps", -0.5, 40.0, 0.0, 40.0, 0.0),',
+        )
+    },
+    (
+        "controller/control_laws.py",
+        "core/ReplaceFalseWithTrue",
+        "decide",
+        "hydraulics_inhibited: bool = False,",
+    ): (
+        "the default of StandstillPolicy.decide: the supervisor, its only caller in the "
+        "controller, always passes the fault policy's value"
+    ),
     (TABLE, "table/SwapRows", "", "hydraulic_restart <-> engine_launch"): (
         "hydraulic_restart needs the engine stopped, engine_launch needs it running: they never "
         "hold together, so their order cannot matter"

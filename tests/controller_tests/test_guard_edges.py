@@ -1,0 +1,201 @@
+"""Guards (controller/guards.py) at their thresholds, to the bit, from both sides.
+
+Each case gives a guard, a frame in which every other condition of it holds, the signal that
+crosses the threshold, the threshold, and whether the guard holds at it ("at": the threshold
+belongs to the true side, ``>=``; "below": it does not, ``<``). The signal is set exactly at
+the threshold and one floating-point step either side, so that a comparison whose boundary
+moves (``>=`` to ``>``) or flips fails here.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+
+import pytest
+from test_output_guards import FRAME
+
+from controller import guards as g
+from controller import load_calibration
+from controller.compiled import CompiledCalibration
+from controller.guards import Timers
+from controller.signals import SensorFrame
+
+C = CompiledCalibration.from_calibration(load_calibration("baseline"))
+P_HIGH = C.p_max_pa - 1e5
+# a frame in the hybrid window: pressure above the entry level, speed inside, engine running
+HYBRID = replace(
+    FRAME,
+    accel_pedal=C.accel_on,
+    accumulator_pressure_pa=max(C.p_hybrid_enter_pa, 0.5 * (C.p_hybrid_enter_pa + C.p_max_pa)),
+    vehicle_speed_mps=0.5 * (C.hybrid_min_mps + C.hybrid_max_mps),
+)
+
+# (name, guard, base frame, field, threshold, True when the signal is at or above it)
+CASES: list[
+    tuple[
+        str,
+        Callable[[SensorFrame, CompiledCalibration, Timers], bool],
+        SensorFrame,
+        str,
+        float,
+        bool,
+    ]
+] = [
+    ("accel_pressed", g.accel_pressed, FRAME, "accel_pedal", C.accel_on, True),
+    ("brake_pressed", g.brake_pressed, FRAME, "brake_pedal", C.brake_on, True),
+    ("brake_released", g.brake_released, FRAME, "brake_pedal", C.brake_off, False),
+    (
+        "vehicle_stopped",
+        g.vehicle_stopped,
+        replace(FRAME, accel_pedal=0.0),
+        "vehicle_speed_mps",
+        C.stop_mps,
+        False,
+    ),
+    (
+        "vehicle_stopped (pedal)",
+        g.vehicle_stopped,
+        replace(FRAME, vehicle_speed_mps=0.0),
+        "accel_pedal",
+        C.accel_on,
+        False,
+    ),
+    (
+        "engine_up_to_idle",
+        g.engine_up_to_idle,
+        replace(FRAME, engine_running=True),
+        "engine_speed_radps",
+        C.idle_radps - C.slip_tol_radps,
+        True,
+    ),
+    (
+        "engine_can_fire (engine)",
+        g.engine_can_fire,
+        replace(FRAME, carrier_speed_radps=0.0),
+        "engine_speed_radps",
+        C.firing_radps,
+        True,
+    ),
+    (
+        "engine_can_fire (carrier)",
+        g.engine_can_fire,
+        replace(FRAME, engine_speed_radps=0.0),
+        "carrier_speed_radps",
+        C.firing_radps,
+        True,
+    ),
+    (
+        "hydraulic_launch_ready (pressure)",
+        g.hydraulic_launch_ready,
+        replace(FRAME, vehicle_speed_mps=0.0),
+        "accumulator_pressure_pa",
+        C.p_launch_pa,
+        True,
+    ),
+    (
+        "hydraulic_launch_ready (speed)",
+        g.hydraulic_launch_ready,
+        replace(FRAME, accumulator_pressure_pa=P_HIGH),
+        "vehicle_speed_mps",
+        C.hd_enter_max_mps,
+        False,
+    ),
+    (
+        "stopped_engine_off",
+        g.stopped_engine_off,
+        replace(FRAME, engine_running=False),
+        "vehicle_speed_mps",
+        C.stop_mps,
+        False,
+    ),
+    (
+        "crank_pressure_lost",
+        g.crank_pressure_lost,
+        FRAME,
+        "accumulator_pressure_pa",
+        C.p_motoring_off_pa,
+        False,
+    ),
+    (
+        "hydraulic_restart_wanted (crank pressure)",
+        g.hydraulic_restart_wanted,
+        replace(FRAME, engine_running=False, accel_pedal=1.0),
+        "accumulator_pressure_pa",
+        C.p_crank_pa,
+        True,
+    ),
+    (
+        "hybrid_window_entered (pedal)",
+        g.hybrid_window_entered,
+        HYBRID,
+        "accel_pedal",
+        C.accel_on,
+        True,
+    ),
+    (
+        "hybrid_window_entered (pressure)",
+        g.hybrid_window_entered,
+        HYBRID,
+        "accumulator_pressure_pa",
+        C.p_hybrid_enter_pa,
+        True,
+    ),
+    (
+        "hybrid_window_entered (low speed)",
+        g.hybrid_window_entered,
+        HYBRID,
+        "vehicle_speed_mps",
+        C.hybrid_min_mps,
+        True,
+    ),
+    (
+        "hybrid_window_entered (high speed)",
+        g.hybrid_window_entered,
+        HYBRID,
+        "vehicle_speed_mps",
+        C.hybrid_max_mps,
+        False,
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("guard", "base", "field", "edge", "at_is_true"),
+    [case[1:] for case in CASES],
+    ids=[case[0] for case in CASES],
+)
+def test_guard_edge(
+    guard: Callable[[SensorFrame, CompiledCalibration, Timers], bool],
+    base: SensorFrame,
+    field: str,
+    edge: float,
+    at_is_true: bool,
+) -> None:
+    t = Timers()
+
+    def holds(x: float) -> bool:
+        return guard(replace(base, **{field: x}), C, t)  # type: ignore[arg-type]
+
+    below, above = math.nextafter(edge, -math.inf), math.nextafter(edge, math.inf)
+    if at_is_true:  # x >= edge
+        assert (holds(below), holds(edge), holds(above)) == (False, True, True)
+    elif field == "vehicle_speed_mps" and guard is g.hybrid_window_entered:  # x <= edge
+        assert (holds(below), holds(edge), holds(above)) == (True, True, False)
+    else:  # x < edge
+        assert (holds(below), holds(edge), holds(above)) == (True, False, False)
+
+
+@pytest.mark.parametrize(
+    ("guard", "ticks"),
+    [(g.dwell_elapsed, C.mode_dwell_ticks), (g.tier_dwell_elapsed, C.tier_dwell_ticks)],
+)
+def test_dwell_to_the_tick(
+    guard: Callable[[SensorFrame, CompiledCalibration, Timers], bool], ticks: int
+) -> None:
+    t = Timers()
+    t.ticks_in_mode = ticks - 1
+    assert not guard(FRAME, C, t)
+    t.ticks_in_mode = ticks
+    assert guard(FRAME, C, t)
