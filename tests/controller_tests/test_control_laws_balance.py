@@ -9,6 +9,7 @@ demand plus the engine's drag. With ``kdp`` = 0 nothing is asked of the P/M.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import pytest
@@ -16,7 +17,13 @@ from test_output_guards import FRAME
 
 from controller import load_calibration
 from controller.compiled import CompiledCalibration
-from controller.control_laws import Outputs, hydraulic_drive, regen_c1_locked, regen_c1_open
+from controller.control_laws import (
+    Outputs,
+    hydraulic_drive,
+    regen_c1_locked,
+    regen_c1_open,
+    standstill_hydraulic_start,
+)
 from controller.derived import Derived
 from controller.fault_policy import FaultPolicy
 from controller.sequencer import ClutchSequencer
@@ -84,3 +91,30 @@ def test_hydraulic_drive_asks_for_demand_plus_drag(kdp: float) -> None:
     assert o.x == pytest.approx(expected, rel=1e-12)
     assert _law(hydraulic_drive, _derived(0.0, demand_nm=demand)).x == 0.0
     assert _law(hydraulic_drive, _derived(kdp, demand_nm=0.0)).x == 0.0
+
+
+def test_pm_cranks_with_the_crank_torque_only_below_idle() -> None:
+    kdp = 500.0
+    d = _derived(kdp)
+    below = math.nextafter(C.idle_radps, 0.0)
+    o = _law(standstill_hydraulic_start, d, engine_running=False, engine_speed_radps=below)
+    assert o.x == pytest.approx(C.crank_ring_nm / kdp, rel=1e-12)
+    assert o.friction >= C.hold_nm
+    o = _law(standstill_hydraulic_start, d, engine_running=False, engine_speed_radps=C.idle_radps)
+    assert o.x == 0.0  # up to idle: no more cranking torque
+    # fuel from the firing speed on
+    o = _law(standstill_hydraulic_start, d, engine_running=False, engine_speed_radps=C.firing_radps)
+    assert o.fuel
+    # no capacity (an empty accumulator): no division, nothing asked
+    o = _law(
+        standstill_hydraulic_start, _derived(0.0), engine_running=False, engine_speed_radps=0.0
+    )
+    assert o.x == 0.0
+
+
+@pytest.mark.parametrize("law", [regen_c1_locked, regen_c1_open])
+def test_regen_in_neutral_is_friction_only(law) -> None:  # type: ignore[no-untyped-def]
+    d = _derived(1e3, brake_nm=3000.0)
+    d.ratio = 0.0
+    o = _law(law, d)
+    assert o.x == 0.0 and o.friction == 3000.0

@@ -223,3 +223,16 @@ def test_dwell_to_the_tick(
     assert not guard(FRAME, C, t)
     t.ticks_in_mode = ticks
     assert guard(FRAME, C, t)
+
+
+def test_hybrid_window_entry_needs_each_of_its_conditions() -> None:
+    t = Timers()
+    assert g.hybrid_window_entered(HYBRID, C, t)
+    assert not g.hybrid_window_entered(replace(HYBRID, engine_running=False), C, t)
+    assert not g.hybrid_window_entered(replace(HYBRID, gear=0), C, t)
+    assert not g.hybrid_window_entered(replace(HYBRID, accel_pedal=0.0), C, t)
+    t.hydraulics_inhibited = True
+    assert not g.hybrid_window_entered(HYBRID, C, t)
+    conv = CompiledCalibration.from_calibration(load_calibration("conventional"))
+    assert not conv.hybrid
+    assert not g.hybrid_window_entered(HYBRID, conv, Timers())
