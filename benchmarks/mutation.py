@@ -139,6 +139,14 @@ EQUIVALENT: dict[tuple[str, str, str, str], str] = {
         "the default of StandstillPolicy.decide: the supervisor, its only caller in the "
         "controller, always passes the fault policy's value"
     ),
+    **{
+        ("controller/sequencer.py", "core/NumberReplacer", "reset", line): (
+            "ClutchSequencer.reset's lock-wait / back-off counters: they count only for "
+            "clutches a mode wants ON, OFF (the mode reset leaves the controller in) wants none, "
+            "and every transition out of it calls on_mode_change, which zeroes them first"
+        )
+        for line in ("self.wait = [0, 0, 0]", "self.backoff = [0, 0, 0]")
+    },
     (TABLE, "table/SwapRows", "", "hydraulic_restart <-> engine_launch"): (
         "hydraulic_restart needs the engine stopped, engine_launch needs it running: they never "
         "hold together, so their order cannot matter"
