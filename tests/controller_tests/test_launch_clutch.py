@@ -143,3 +143,25 @@ def test_slip_capacity_follows_the_demand_and_the_engine() -> None:
     # pulled down to the stall speed: the least capacity
     cap, _ = _launch(w, accel_pedal=1.0, engine_speed_radps=C.stall_radps, **kw)
     assert cap == 0.02
+
+
+def test_controller_launches_a_running_engine_on_a_slipping_c0() -> None:
+    """Idling at standstill (C1 locked, C0 open), accelerator pressed: the first tick of
+    engine drive slips C0 under launch control (its capacity from the demand, the throttle
+    holding the launch speed), it does not just clamp C0 shut."""
+    from controller import Mode, SubState, SupervisoryController
+    from controller.scenario import IdealActuators
+
+    for name in ("conventional", "baseline"):
+        c = CompiledCalibration.from_calibration(load_calibration(name))
+        ctl = SupervisoryController(c)
+        act = IdealActuators(c)
+        held: dict[str, object] = {"key_on": True, "accumulator_pressure_pa": 150e5}
+        for _ in range(200):
+            cmd, diag = ctl.step(act.frame(held))
+            act.answer(cmd, diag)
+        assert (diag.mode, diag.sub_state) == (Mode.STANDSTILL, SubState.IDLING), name
+        held["accel_pedal"] = 0.6
+        cmd, diag = ctl.step(act.frame(held))
+        assert (diag.mode, diag.sub_state) == (Mode.ENGINE_DRIVE, SubState.LAUNCH), name
+        assert 0.0 < cmd.c0_capacity_cmd < 1.0 and cmd.throttle > 0.0, name
