@@ -147,6 +147,15 @@ EQUIVALENT: dict[tuple[str, str, str, str], str] = {
         )
         for line in ("self.wait = [0, 0, 0]", "self.backoff = [0, 0, 0]")
     },
+    (
+        "controller/faults.py",
+        "core/NumberReplacer",
+        "__init__",
+        "self.n = 0  # samples in the window (0: no window)",
+    ): (
+        "_FrozenWindow's initial count: a monitor's first step has no previous sample (pv, pp "
+        "None), so it calls stop(), which sets n = 0 before any sample is taken"
+    ),
     (TABLE, "table/SwapRows", "", "hydraulic_restart <-> engine_launch"): (
         "hydraulic_restart needs the engine stopped, engine_launch needs it running: they never "
         "hold together, so their order cannot matter"

@@ -155,3 +155,29 @@ def _frozen_confirmed(accel: float, brake: float, n: int) -> int:
 @pytest.mark.parametrize(("accel", "brake"), [(0.5, 0.0), (0.0, 0.5), (0.099, 0.0), (0.0, 0.0)])
 def test_a_steady_speed_without_a_moving_witness_is_not_frozen(accel: float, brake: float) -> None:
     assert not _frozen_confirmed(accel, brake, 3 * CAL.frozen_ticks) & FROZEN
+
+
+def test_a_steady_near_zero_speed_with_a_steady_witness_is_not_frozen() -> None:
+    """From the very first sample (frozen_min_speed_kmh = 0): a speed reading steady near
+    zero, the carrier (C0 locked) implying a steady higher speed. The witness does not move, so
+    there is no evidence of a frozen signal; the window starts on the first sample with the
+    witness's own value, not at zero."""
+    cal = load_calibration("baseline")
+    cal = cal.model_copy(
+        update={"faults": cal.faults.model_copy(update={"frozen_min_speed_kmh": 0.0})}
+    )
+    c = CompiledCalibration.from_calibration(cal)
+    v = 0.5 * c.frozen_tol_mps
+    witness_v = 2.0 * c.frozen_evidence_mps + 1.0
+    frame = dataclasses.replace(
+        NOMINAL,
+        vehicle_speed_mps=v,
+        c0_locked=True,
+        carrier_speed_radps=witness_v / c.wheel_radius_m * c.overall_ratio(NOMINAL.gear),
+    )
+    mon = FaultMonitor(c)
+    confirmed = 0
+    for _ in range(3 * c.frozen_ticks):
+        mon.step(frame, 0.0)
+        confirmed |= mon.confirmed
+    assert not confirmed & FROZEN
