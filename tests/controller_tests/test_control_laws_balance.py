@@ -118,3 +118,13 @@ def test_regen_in_neutral_is_friction_only(law) -> None:  # type: ignore[no-unty
     d.ratio = 0.0
     o = _law(law, d)
     assert o.x == 0.0 and o.friction == 3000.0
+
+
+@pytest.mark.parametrize("law", [regen_c1_locked, regen_c1_open])
+def test_regen_through_an_overdrive_ratio_below_one(law) -> None:  # type: ignore[no-untyped-def]
+    """Calibrations may have an overall ratio below 1 (gear ratios from 0.3, final drive from
+    1): the laws regenerate there too, with the same balance."""
+    d = _derived(1e3, brake_nm=3000.0)
+    d.ratio = 0.6
+    o = _law(law, d)
+    assert o.x < 0.0 and o.friction < 3000.0
