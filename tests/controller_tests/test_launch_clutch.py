@@ -165,3 +165,38 @@ def test_controller_launches_a_running_engine_on_a_slipping_c0() -> None:
         cmd, diag = ctl.step(act.frame(held))
         assert (diag.mode, diag.sub_state) == (Mode.ENGINE_DRIVE, SubState.LAUNCH), name
         assert 0.0 < cmd.c0_capacity_cmd < 1.0 and cmd.throttle > 0.0, name
+
+
+def test_an_unwanted_stopped_engine_turned_by_the_bus_keeps_c0_locked() -> None:
+    """The supervisor's launch arbitration: the engine counts as active (launch control, which
+    opens C0 before it is dragged below idle) only when fuelled, cranked, or wanted and
+    stopped. A stopped engine no mode wants, turned through C1 just below idle speed,
+    is no launch: C0 stays as locked as it is."""
+    from controller import SupervisoryController
+    from controller.control_laws import Outputs
+    from controller.sequencer import ClutchSequencer
+
+    w = C.idle_radps - 0.5 * C.slip_tol_radps  # may run coupled, just below idle
+    f = replace(
+        FRAME,
+        gear=GEAR,
+        vehicle_speed_mps=_v(w),
+        engine_running=False,
+        engine_speed_radps=w,
+        c1_locked=True,
+        c0_locked=True,
+        accel_pedal=0.0,
+    )
+    d = Derived()
+    d.update(f, C)
+    assert C.engine_runs_coupled(d.w_gbin, d.carrier_demand_nm) and d.w_gbin < C.idle_radps
+    ctl = SupervisoryController(C)
+    for wanted in (False, True):
+        o = Outputs()
+        o.engine_wanted = wanted
+        seq = ClutchSequencer()
+        seq.cmd = [1.0, 1.0, 0.0]
+        seq.prev = [1.0, 1.0, 0.0]
+        ctl._launch(f, d, o, seq)
+        # wanted (to be started): launch control lets go below idle; not wanted: kept
+        assert seq.cmd[0] == (0.0 if wanted else 1.0), wanted
