@@ -151,6 +151,14 @@ CASES: list[
         False,
     ),
     (
+        "hydraulic_drive_should_end (pressure)",
+        g.hydraulic_drive_should_end,
+        replace(FRAME, vehicle_speed_mps=1.0, accel_pedal=0.0),
+        "accumulator_pressure_pa",
+        C.p_launch_exit_pa,
+        False,
+    ),
+    (
         "hybrid_window_entered (pedal)",
         g.hybrid_window_entered,
         HYBRID,
@@ -236,3 +244,19 @@ def test_hybrid_window_entry_needs_each_of_its_conditions() -> None:
     conv = CompiledCalibration.from_calibration(load_calibration("conventional"))
     assert not conv.hybrid
     assert not g.hybrid_window_entered(HYBRID, conv, Timers())
+
+
+def test_hydraulic_drive_end_speed_edge_and_neutral() -> None:
+    t = Timers()
+    base = replace(FRAME, accumulator_pressure_pa=P_HIGH, accel_pedal=0.0)
+    at = replace(base, vehicle_speed_mps=C.hd_max_mps)
+    assert not g.hydraulic_drive_should_end(at, C, t)
+    above = replace(base, vehicle_speed_mps=math.nextafter(C.hd_max_mps, math.inf))
+    assert g.hydraulic_drive_should_end(above, C, t)
+    # in neutral the demand reaches no wheel: no reason to end, no demand for the entry
+    neutral = replace(base, gear=0, vehicle_speed_mps=1.0, accel_pedal=1.0)
+    assert not g.hydraulic_drive_should_end(neutral, C, t)
+    assert g.hydraulic_demand_ok(neutral, C, t)
+    # full pedal in gear at low pressure: more than the P/M has
+    low = replace(base, accumulator_pressure_pa=C.p_launch_exit_pa + 1e5, accel_pedal=1.0)
+    assert g.hydraulic_drive_should_end(replace(low, vehicle_speed_mps=1.0), C, t)
