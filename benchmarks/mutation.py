@@ -176,11 +176,11 @@ class Mutant:
     seconds: float = 0.0
 
 
-def _scratch() -> Path:
-    """A copy of the committed tree (HEAD) in a temporary folder."""
+def _scratch(rev: str = "HEAD") -> Path:
+    """A copy of the committed tree (``rev``) in a temporary folder."""
     tmp = Path(tempfile.mkdtemp(prefix="hhb-mutation-"))
     archive = subprocess.run(
-        ["git", "archive", "HEAD", *COPY, *COPY_FILES], cwd=ROOT, capture_output=True, check=True
+        ["git", "archive", rev, *COPY, *COPY_FILES], cwd=ROOT, capture_output=True, check=True
     )
     subprocess.run(["tar", "-x", "-C", str(tmp)], input=archive.stdout, check=True)
     return tmp
@@ -389,7 +389,25 @@ def main(argv: list[str] | None = None) -> int:
         help="run again only the survivors of a --json report (same module, operator,"
         " occurrence; the controller sources must not have moved since)",
     )
+    ap.add_argument(
+        "--rev",
+        default="HEAD",
+        help="the commit to mutate a copy of (with --rerun: the one the report was made at,"
+        " when the controller has moved since)",
+    )
+    ap.add_argument(
+        "--tests",
+        nargs="+",
+        metavar="FILE",
+        help="run these test files instead of the list in TESTS (with --rerun: the tests added "
+        "since, which alone can change a survivor's outcome)",
+    )
     args = ap.parse_args(argv)
+    if args.tests:
+        global TEST_COMMAND
+        TEST_COMMAND = f"{sys.executable} -m pytest -x -q -p no:cacheprovider " + " ".join(
+            args.tests
+        )
     if args.rescore is not None:
         old = json.loads(args.rescore.read_text(encoding="utf-8"))
         mutants = [Mutant(**m) for m in old["mutants"]]
@@ -404,9 +422,9 @@ def main(argv: list[str] | None = None) -> int:
             args.json.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
         return 0
 
-    work = _scratch()
+    work = _scratch(args.rev)
     rng = random.Random(args.seed)
-    print(f"scratch copy of HEAD: {work}")
+    print(f"scratch copy of {args.rev}: {work}")
     baseline = _run_tests(work, args.timeout)
     if baseline != "survived":
         print("the unmutated tests do not pass in the scratch copy; nothing to measure")
