@@ -156,6 +156,19 @@ EQUIVALENT: dict[tuple[str, str, str, str], str] = {
         "_FrozenWindow's initial count: a monitor's first step has no previous sample (pv, pp "
         "None), so it calls stop(), which sets n = 0 before any sample is taken"
     ),
+    **{
+        (
+            "controller/faults.py",
+            "core/NumberReplacer",
+            where,
+            "overspeed = (wpm if wpm >= 0.0 else -wpm) > c.pm_overspeed_radps",
+        ): (
+            "the P/M speed's magnitude with the sign test moved to +-1: only speeds within "
+            "1 rad/s of zero change, and they stay far below any over-speed limit the "
+            "calibration allows (500 rpm and up)"
+        )
+        for where in ("step", "_check_limits")  # before and after issue 18's split
+    },
     (TABLE, "table/SwapRows", "", "hydraulic_restart <-> engine_launch"): (
         "hydraulic_restart needs the engine stopped, engine_launch needs it running: they never "
         "hold together, so their order cannot matter"
