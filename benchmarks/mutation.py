@@ -169,6 +169,32 @@ EQUIVALENT: dict[tuple[str, str, str, str], str] = {
         )
         for where in ("step", "_check_limits")  # before and after issue 18's split
     },
+    **{
+        ("controller/output_guards.py", op, where, line): (
+            "a clamp's boundary moved (<= to <, >= to >): at the bound itself both branches "
+            "give the bound (NaN still goes to the lower bound)"
+        )
+        for op in (
+            "core/ReplaceComparisonOperator_LtE_Lt",
+            "core/ReplaceComparisonOperator_GtE_Gt",
+        )
+        for where, line in (
+            ("clamp", "if x >= lo:"),
+            ("clamp", "return x if x <= hi else hi"),
+            ("guard_outputs", "x = (x if x <= 1.0 else 1.0) if x >= -1.0 else -1.0"),
+            (
+                "guard_outputs",
+                "throttle = (throttle if throttle <= 1.0 else 1.0) if throttle >= 0.0 else 0.0",
+            ),
+            (
+                "guard_outputs",
+                "friction = (friction if friction <= fmax else fmax) if friction >= 0.0 else 0.0",
+            ),
+            ("guard_outputs", "c0 = cmd[0] = (c0 if c0 <= 1.0 else 1.0) if c0 >= 0.0 else 0.0"),
+            ("guard_outputs", "c1 = cmd[1] = (c1 if c1 <= 1.0 else 1.0) if c1 >= 0.0 else 0.0"),
+            ("guard_outputs", "c2 = cmd[2] = (c2 if c2 <= 1.0 else 1.0) if c2 >= 0.0 else 0.0"),
+        )
+    },
     (TABLE, "table/SwapRows", "", "hydraulic_restart <-> engine_launch"): (
         "hydraulic_restart needs the engine stopped, engine_launch needs it running: they never "
         "hold together, so their order cannot matter"
