@@ -195,6 +195,13 @@ EQUIVALENT: dict[tuple[str, str, str, str], str] = {
             ("guard_outputs", "c2 = cmd[2] = (c2 if c2 <= 1.0 else 1.0) if c2 >= 0.0 else 0.0"),
         )
     },
+    ("controller/sequencer.py", "core/NumberReplacer", "reset", "self.prev = [0.0, 0.0, 0.0]"): (
+        "one initial command moved to -1.0 (the +1.0 moves are killed by "
+        "test_key_on_sequence): every use of prev asks whether it is > 0.0 (same as 0.0), "
+        "and the interlock's == 0.0 only matters in a tick that releases a clutch, which the "
+        "first tick cannot (nothing is applied before it); the output guards overwrite prev "
+        "at the end of that tick"
+    ),
     (TABLE, "table/SwapRows", "", "hydraulic_restart <-> engine_launch"): (
         "hydraulic_restart needs the engine stopped, engine_launch needs it running: they never "
         "hold together, so their order cannot matter"
