@@ -202,6 +202,14 @@ EQUIVALENT: dict[tuple[str, str, str, str], str] = {
         "first tick cannot (nothing is applied before it); the output guards overwrite prev "
         "at the end of that tick"
     ),
+    **{
+        ("controller/sequencer.py", "core/NumberReplacer", where, "cmd[i] = 1.0"): (
+            "a clutch commanded 2.0 instead of 1.0 (the 0.0 move is killed: it never engages): "
+            "the output guards clamp every capacity into [0, 1] before it leaves the "
+            "controller, and nothing in between asks more than whether it is > 0.0"
+        )
+        for where in ("step", "_release", "_engage")  # before and after issue 18's split
+    },
     (TABLE, "table/SwapRows", "", "hydraulic_restart <-> engine_launch"): (
         "hydraulic_restart needs the engine stopped, engine_launch needs it running: they never "
         "hold together, so their order cannot matter"

@@ -112,3 +112,20 @@ def test_reset_clears_everything() -> None:
     p.reset()
     assert (p.active, p.latched, p.memory, p.hydraulics_inhibited) == (0, 0, 0, False)
     assert _timeouts_to_occurrence(p, 1)[0] == max(1, C.clutch_backoff_ticks)
+
+
+def test_a_zero_back_off_still_waits_one_tick() -> None:
+    """clutch_retry_backoff_s may be 0 (the calibration allows it): each retry still holds the
+    clutch released for one tick before synchronising it again."""
+    cal = load_calibration("baseline")
+    cal = cal.model_copy(
+        update={
+            "fault_reaction": cal.fault_reaction.model_copy(update={"clutch_retry_backoff_s": 0.0})
+        }
+    )
+    c = CompiledCalibration.from_calibration(cal)
+    assert c.clutch_backoff_ticks == 0
+    p = FaultPolicy(c)
+    assert [p.clutch_timeout(1) for _ in range(c.clutch_retries + 1)] == [1] * c.clutch_retries + [
+        0
+    ]
