@@ -128,3 +128,17 @@ def test_regen_through_an_overdrive_ratio_below_one(law) -> None:  # type: ignor
     d.ratio = 0.6
     o = _law(law, d)
     assert o.x < 0.0 and o.friction < 3000.0
+
+
+def test_standstill_law_holds_the_bus_only_with_the_accelerator_released() -> None:
+    from controller.control_laws import standstill
+
+    d = _derived(1e3, brake_nm=100.0)
+    o = _law(standstill, d, vehicle_speed_mps=0.0, accel_pedal=0.0)
+    assert o.friction == max(100.0, C.hold_nm)
+    d.accel_on = True
+    o = Outputs()
+    o.begin(d.brake_nm)
+    seq = ClutchSequencer()
+    standstill(replace(FRAME, accel_pedal=1.0), C, d, o, seq, Starter(FaultPolicy(C)))
+    assert o.friction == 100.0  # the pedal's brake only: the launch takes over

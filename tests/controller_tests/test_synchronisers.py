@@ -87,3 +87,17 @@ def test_c1_synchronised_by_the_running_engine_when_wanted() -> None:
     kw = {**C1_SYNC, "engine_running": True}
     o = _sync([False, True, False], engine_wanted=True, **kw)
     assert o.throttle_sync is not None and o.x_sync is None
+
+
+def test_engine_governor_throttle() -> None:
+    from controller.synchronisers import engine_governor
+
+    we = 1.5 * C.idle_radps
+    # at its target: the drag feed-forward alone
+    at = engine_governor(C, we, we)
+    assert at == C.drag_nm_at(we) / C.wot_nm_at(we) and 0.0 < at < 1.0
+    # far above the target: closed; far below: wide open
+    assert engine_governor(C, C.idle_radps, 3.0 * C.idle_radps) == 0.0
+    assert engine_governor(C, 3.0 * C.idle_radps, C.idle_radps) == 1.0
+    # a target below idle counts as idle
+    assert engine_governor(C, 0.0, C.idle_radps) == engine_governor(C, C.idle_radps, C.idle_radps)
