@@ -563,7 +563,18 @@ def main(argv: list[str] | None = None) -> int:
         ran.append(m)
         if args.json:
             _write(args.json, ran, generated, args.seed, len(jobs))
-    report = summarise([m for m, _ in jobs])
+    finished = [m for m, _ in jobs]
+    if args.rerun is not None:
+        # the report's other mutants (killed, incompetent) stand; the survivors as re-run
+        again = {(m.module, m.operator, m.occurrence) for m in finished}
+        finished += [
+            Mutant(**o)
+            for o in old["mutants"]
+            if (o["module"], o["operator"], o["occurrence"]) not in again
+        ]
+        generated = old.get("generated", generated)
+        args.seed = old.get("seed", args.seed)
+    report = summarise(finished)
     if args.full is not None and args.sample_total:
         # the modules run in full and the random sample of the rest, each with its own figure
         whole = set(args.full)
