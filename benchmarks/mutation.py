@@ -2,7 +2,8 @@
 
     ./run pip install -e '.[mutation]'                      # once: cosmic-ray, a dev extra
     ./run python benchmarks/mutation.py                     # every mutant (hours on 2 cores)
-    ./run python benchmarks/mutation.py --sample 40 --seed 1 --json out/mutation.json
+    ./run python benchmarks/mutation.py --sample-total 90 --seed 16 --json out/mutation.json
+    ./run python benchmarks/mutation.py --rerun out/mutation.json --tests NEW_TEST_FILES...
 
 What it mutates, in a scratch copy of the committed tree (``git archive HEAD``; the checkout is
 never touched):
@@ -16,12 +17,14 @@ never touched):
   own, since a table is data to cosmic-ray: two rows that share a source swapped (priority),
   one guard condition dropped from a row.
 
-Each mutant runs the behaviour tests: ``tests/controller_tests`` (which run every scenario file
-of ``examples/scenarios``) without ``test_controller_diagram.py``, whose README-chart check
-does not count. A mutant is *killed* when a test fails, *survived* when all pass, *incompetent*
-when the mutated code cannot even be imported or the run times out (counted apart, as cosmic-ray
-does). Survivors listed in ``EQUIVALENT`` (below, with the reason) are equivalent: no behaviour
-can tell them apart. The figure: killed / (killed + survived - equivalent).
+Each mutant runs the behaviour tests listed in ``TESTS`` (below, the fastest killers first,
+``-x``; ``test_controller_scenarios.py`` runs every scenario file of ``examples/scenarios``; the
+stateful test in its dev profile), not the README-chart or law-table checks, which do not
+count, nor the closed-loop bench tests. A mutant is *killed* when a test fails, *survived*
+when all pass, *incompetent* when the mutated code cannot even be imported or the run times out
+(counted apart, as cosmic-ray does). Survivors listed in ``EQUIVALENT`` (below, with the
+reason) are equivalent: no behaviour can tell them apart. The figure: killed / (killed +
+survived - equivalent).
 """
 
 from __future__ import annotations
@@ -73,6 +76,16 @@ KEEP = re.compile(
 # chart and law-table checks do not count.
 TESTS = [
     "tests/controller_tests/test_output_guards.py",
+    "tests/controller_tests/test_guard_edges.py",
+    "tests/controller_tests/test_control_laws_balance.py",
+    "tests/controller_tests/test_standstill_policy.py",
+    "tests/controller_tests/test_engine_drive_restart.py",
+    "tests/controller_tests/test_hill_hold.py",
+    "tests/controller_tests/test_launch_clutch.py",
+    "tests/controller_tests/test_fault_policy_counts.py",
+    "tests/controller_tests/test_synchronisers.py",
+    "tests/controller_tests/test_key_on_sequence.py",
+    "tests/controller_tests/test_release_timeout.py",
     "tests/controller_tests/test_fault_ranges.py",
     "tests/controller_tests/test_fault_reaction.py",
     "tests/controller_tests/test_no_false_faults_rules.py",
