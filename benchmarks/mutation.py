@@ -2,7 +2,8 @@
 
     ./run pip install -e '.[mutation]'                      # once: cosmic-ray, a dev extra
     ./run python benchmarks/mutation.py                     # every mutant (hours on 2 cores)
-    ./run python benchmarks/mutation.py --sample 40 --seed 1 --json out/mutation.json
+    ./run python benchmarks/mutation.py --sample-total 90 --seed 16 --json out/mutation.json
+    ./run python benchmarks/mutation.py --rerun out/mutation.json --tests NEW_TEST_FILES...
 
 What it mutates, in a scratch copy of the committed tree (``git archive HEAD``; the checkout is
 never touched):
@@ -16,12 +17,14 @@ never touched):
   own, since a table is data to cosmic-ray: two rows that share a source swapped (priority),
   one guard condition dropped from a row.
 
-Each mutant runs the behaviour tests: ``tests/controller_tests`` (which run every scenario file
-of ``examples/scenarios``) without ``test_controller_diagram.py``, whose README-chart check
-does not count. A mutant is *killed* when a test fails, *survived* when all pass, *incompetent*
-when the mutated code cannot even be imported or the run times out (counted apart, as cosmic-ray
-does). Survivors listed in ``EQUIVALENT`` (below, with the reason) are equivalent: no behaviour
-can tell them apart. The figure: killed / (killed + survived - equivalent).
+Each mutant runs the behaviour tests listed in ``TESTS`` (below, the fastest killers first,
+``-x``; ``test_controller_scenarios.py`` runs every scenario file of ``examples/scenarios``; the
+stateful test in its dev profile), not the README-chart or law-table checks, which do not
+count, nor the closed-loop bench tests. A mutant is *killed* when a test fails, *survived*
+when all pass, *incompetent* when the mutated code cannot even be imported or the run times out
+(counted apart, as cosmic-ray does). Survivors listed in ``EQUIVALENT`` (below, with the
+reason) are equivalent: no behaviour can tell them apart. The figure: killed / (killed +
+survived - equivalent).
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import math
+import os
 import random
 import re
 import shutil
@@ -55,6 +60,8 @@ MODULES = [
     "controller/output_guards.py",
     "controller/shifting.py",
     "controller/starter.py",
+    "controller/fault_policy.py",
+    "controller/hill_hold.py",
 ]
 TABLE = "controller/machine.py"
 # cosmic-ray operators kept: the single-point faults an engineer makes (see the docstring)
@@ -63,16 +70,36 @@ KEEP = re.compile(
     r"|AddNot|ReplaceUnaryOperator_Delete_Not|ReplaceAndWithOr|ReplaceOrWithAnd"
     r"|ReplaceTrueWithFalse|ReplaceFalseWithTrue|NumberReplacer)$"
 )
-TEST_COMMAND = (
-    f"{sys.executable} -m pytest -x -q -p no:cacheprovider "
-    "tests/controller_tests/test_controller_scenarios.py "
-    "tests/controller_tests/test_controller_edges.py "
-    "tests/controller_tests/test_controller_stateful.py "
-    "tests/controller_tests/test_controller_units.py "
-    "tests/controller_tests/test_controller_calibration.py "
-    "tests/controller_tests/test_scenario_file.py "
-    "tests/controller_tests/test_fault_ranges.py"
-)
+# The fastest killers first, with -x: a killed mutant costs the tests up to the first failure,
+# a survivor the whole list (about 75 s on the loaded 2-core machine). The closed-loop bench
+# tests are not run (they killed none of the survivors of the hand-run campaign); the README
+# chart and law-table checks do not count.
+TESTS = [
+    "tests/controller_tests/test_output_guards.py",
+    "tests/controller_tests/test_guard_edges.py",
+    "tests/controller_tests/test_control_laws_balance.py",
+    "tests/controller_tests/test_standstill_policy.py",
+    "tests/controller_tests/test_engine_drive_restart.py",
+    "tests/controller_tests/test_hill_hold.py",
+    "tests/controller_tests/test_launch_clutch.py",
+    "tests/controller_tests/test_fault_policy_counts.py",
+    "tests/controller_tests/test_synchronisers.py",
+    "tests/controller_tests/test_key_on_sequence.py",
+    "tests/controller_tests/test_release_timeout.py",
+    "tests/controller_tests/test_fault_ranges.py",
+    "tests/controller_tests/test_fault_reaction.py",
+    "tests/controller_tests/test_no_false_faults_rules.py",
+    "tests/controller_tests/test_shift_unloading.py",
+    "tests/controller_tests/test_controller_edges.py",
+    "tests/controller_tests/test_controller_scenarios.py",
+    "tests/controller_tests/test_controller_units.py",
+    "tests/controller_tests/test_controller_calibration.py",
+    "tests/controller_tests/test_scenario_file.py",
+    "tests/controller_tests/test_controller_stateful.py",
+]
+TEST_COMMAND = f"{sys.executable} -m pytest -x -q -p no:cacheprovider " + " ".join(TESTS)
+# the stateful test in its quicker profile (30 examples x 30 steps, derandomized)
+TEST_ENV = {"HHB_HYPOTHESIS_PROFILE": "hhb-controller-dev"}
 # (module, operator, enclosing definition, the mutated line's text stripped) -> why no behaviour
 # can tell the mutant apart
 EQUIVALENT: dict[tuple[str, str, str, str], str] = {
@@ -95,6 +122,107 @@ EQUIVALENT: dict[tuple[str, str, str, str], str] = {
         "__init__",
         "self.engine_wanted = False",
     ): ("StandstillPolicy.decide sets engine_wanted on every tick before anything reads it"),
+    **{
+        ("controller/faults.py", "core/NumberReplacer", "", line): (
+            "a valid bound moved inwards by 1 where it equals the nominal bound: a value is "
+            "checked against the nominal range first and passed on when inside it, so the "
+            "valid bound is only ever compared with values already outside the nominal one "
+            "(the outward move, and every other number of the row, are killed by "
+            "test_fault_ranges)"
+        )
+        for line in (
+            '("c0_pressure_pa", -0.2e6, 3.0e6, 0.0, 3.0e6, 0.0),',
+            '("c1_pressure_pa", -0.2e6, 3.0e6, 0.0, 3.0e6, 0.0),',
+            '("c2_pressure_pa", -0.2e6, 3.0e6, 0.0, 3.0e6, 0.0),',
+            '("accumulator_pressure_pa", -0.2e6, 45.0e6, 0.0, 45.0e6, 0.0),',
+            '("pm_speed_radps", -450.0, 450.0, -450.0, 450.0, 0.0),',
+            '("ring_speed_radps", -450.0, 450.0, -450.0, 450.0, 0.0),',
+            '("carrier_speed_radps", -50.0, 320.0, -50.0, 320.0, 0.0),',
+            '("accumulator_gas_temperature_k", 200.0, 450.0, 200.0, 450.0, 300.0),',
+            '("engine_speed_radps", -20.0, 320.0, 0.0, 320.0, 0.0),',
+            '("vehicle_speed_mps", -0.5, 40.0, 0.0, 40.0, 0.0),',
+        )
+    },
+    (
+        "controller/control_laws.py",
+        "core/ReplaceFalseWithTrue",
+        "decide",
+        "hydraulics_inhibited: bool = False,",
+    ): (
+        "the default of StandstillPolicy.decide: the supervisor, its only caller in the "
+        "controller, always passes the fault policy's value"
+    ),
+    **{
+        ("controller/sequencer.py", "core/NumberReplacer", "reset", line): (
+            "ClutchSequencer.reset's lock-wait / back-off counters: they count only for "
+            "clutches a mode wants ON, OFF (the mode reset leaves the controller in) wants none, "
+            "and every transition out of it calls on_mode_change, which zeroes them first"
+        )
+        for line in ("self.wait = [0, 0, 0]", "self.backoff = [0, 0, 0]")
+    },
+    (
+        "controller/faults.py",
+        "core/NumberReplacer",
+        "__init__",
+        "self.n = 0  # samples in the window (0: no window)",
+    ): (
+        "_FrozenWindow's initial count: a monitor's first step has no previous sample (pv, pp "
+        "None), so it calls stop(), which sets n = 0 before any sample is taken"
+    ),
+    **{
+        (
+            "controller/faults.py",
+            "core/NumberReplacer",
+            where,
+            "overspeed = (wpm if wpm >= 0.0 else -wpm) > c.pm_overspeed_radps",
+        ): (
+            "the P/M speed's magnitude with the sign test moved to +-1: only speeds within "
+            "1 rad/s of zero change, and they stay far below any over-speed limit the "
+            "calibration allows (500 rpm and up)"
+        )
+        for where in ("step", "_check_limits")  # before and after issue 18's split
+    },
+    **{
+        ("controller/output_guards.py", op, where, line): (
+            "a clamp's boundary moved (<= to <, >= to >): at the bound itself both branches "
+            "give the bound (NaN still goes to the lower bound)"
+        )
+        for op in (
+            "core/ReplaceComparisonOperator_LtE_Lt",
+            "core/ReplaceComparisonOperator_GtE_Gt",
+        )
+        for where, line in (
+            ("clamp", "if x >= lo:"),
+            ("clamp", "return x if x <= hi else hi"),
+            ("guard_outputs", "x = (x if x <= 1.0 else 1.0) if x >= -1.0 else -1.0"),
+            (
+                "guard_outputs",
+                "throttle = (throttle if throttle <= 1.0 else 1.0) if throttle >= 0.0 else 0.0",
+            ),
+            (
+                "guard_outputs",
+                "friction = (friction if friction <= fmax else fmax) if friction >= 0.0 else 0.0",
+            ),
+            ("guard_outputs", "c0 = cmd[0] = (c0 if c0 <= 1.0 else 1.0) if c0 >= 0.0 else 0.0"),
+            ("guard_outputs", "c1 = cmd[1] = (c1 if c1 <= 1.0 else 1.0) if c1 >= 0.0 else 0.0"),
+            ("guard_outputs", "c2 = cmd[2] = (c2 if c2 <= 1.0 else 1.0) if c2 >= 0.0 else 0.0"),
+        )
+    },
+    ("controller/sequencer.py", "core/NumberReplacer", "reset", "self.prev = [0.0, 0.0, 0.0]"): (
+        "one initial command moved to -1.0 (the +1.0 moves are killed by "
+        "test_key_on_sequence): every use of prev asks whether it is > 0.0 (same as 0.0), "
+        "and the interlock's == 0.0 only matters in a tick that releases a clutch, which the "
+        "first tick cannot (nothing is applied before it); the output guards overwrite prev "
+        "at the end of that tick"
+    ),
+    **{
+        ("controller/sequencer.py", "core/NumberReplacer", where, "cmd[i] = 1.0"): (
+            "a clutch commanded 2.0 instead of 1.0 (the 0.0 move is killed: it never engages): "
+            "the output guards clamp every capacity into [0, 1] before it leaves the "
+            "controller, and nothing in between asks more than whether it is > 0.0"
+        )
+        for where in ("step", "_release", "_engage")  # before and after issue 18's split
+    },
     (TABLE, "table/SwapRows", "", "hydraulic_restart <-> engine_launch"): (
         "hydraulic_restart needs the engine stopped, engine_launch needs it running: they never "
         "hold together, so their order cannot matter"
@@ -115,11 +243,11 @@ class Mutant:
     seconds: float = 0.0
 
 
-def _scratch() -> Path:
-    """A copy of the committed tree (HEAD) in a temporary folder."""
+def _scratch(rev: str = "HEAD") -> Path:
+    """A copy of the committed tree (``rev``) in a temporary folder."""
     tmp = Path(tempfile.mkdtemp(prefix="hhb-mutation-"))
     archive = subprocess.run(
-        ["git", "archive", "HEAD", *COPY, *COPY_FILES], cwd=ROOT, capture_output=True, check=True
+        ["git", "archive", rev, *COPY, *COPY_FILES], cwd=ROOT, capture_output=True, check=True
     )
     subprocess.run(["tar", "-x", "-C", str(tmp)], input=archive.stdout, check=True)
     return tmp
@@ -245,7 +373,12 @@ def table_mutants(source: str) -> list[tuple[Mutant, str]]:
 def _run_tests(work: Path, timeout_s: float) -> str:
     try:
         r = subprocess.run(
-            TEST_COMMAND.split(), cwd=work, capture_output=True, text=True, timeout=timeout_s
+            [t for t in TEST_COMMAND.split() if (work / t).exists() or not t.startswith("tests/")],
+            cwd=work,
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            env={**os.environ, **TEST_ENV},
         )
     except subprocess.TimeoutExpired:
         return "incompetent"
@@ -292,7 +425,15 @@ def main(argv: list[str] | None = None) -> int:
         help="N mutants drawn from all modules and the table together (0: use --sample)",
     )
     ap.add_argument("--seed", type=int, default=1, help="seed of the sample")
-    ap.add_argument("--timeout", type=float, default=600.0, help="s per mutant's test run")
+    ap.add_argument("--timeout", type=float, default=240.0, help="s per mutant's test run")
+    ap.add_argument(
+        "--full",
+        nargs="*",
+        default=None,
+        metavar="MODULE",
+        help="with --sample-total: these modules (and the table, unless --no-table) run in full,"
+        " the sample is drawn from the rest",
+    )
     ap.add_argument("--json", type=Path, help="write every mutant and its outcome here")
     ap.add_argument("--keep", action="store_true", help="keep the scratch copy")
     ap.add_argument(
@@ -301,7 +442,39 @@ def main(argv: list[str] | None = None) -> int:
         metavar="FILE",
         help="re-read a --json report and re-apply EQUIVALENT (after listing more); no run",
     )
+    ap.add_argument(
+        "--resume",
+        type=Path,
+        metavar="LOG",
+        help="take the outcomes already printed in the progress log of an interrupted run with"
+        " the same arguments, and run only the rest",
+    )
+    ap.add_argument(
+        "--rerun",
+        type=Path,
+        metavar="FILE",
+        help="run again only the survivors of a --json report (same module, operator,"
+        " occurrence; the controller sources must not have moved since)",
+    )
+    ap.add_argument(
+        "--rev",
+        default="HEAD",
+        help="the commit to mutate a copy of (with --rerun: the one the report was made at,"
+        " when the controller has moved since)",
+    )
+    ap.add_argument(
+        "--tests",
+        nargs="+",
+        metavar="FILE",
+        help="run these test files instead of the list in TESTS (with --rerun: the tests added "
+        "since, which alone can change a survivor's outcome)",
+    )
     args = ap.parse_args(argv)
+    if args.tests:
+        global TEST_COMMAND
+        TEST_COMMAND = f"{sys.executable} -m pytest -x -q -p no:cacheprovider " + " ".join(
+            args.tests
+        )
     if args.rescore is not None:
         old = json.loads(args.rescore.read_text(encoding="utf-8"))
         mutants = [Mutant(**m) for m in old["mutants"]]
@@ -316,14 +489,20 @@ def main(argv: list[str] | None = None) -> int:
             args.json.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
         return 0
 
-    work = _scratch()
+    work = _scratch(args.rev)
     rng = random.Random(args.seed)
-    print(f"scratch copy of HEAD: {work}")
+    print(f"scratch copy of {args.rev}: {work}")
     baseline = _run_tests(work, args.timeout)
     if baseline != "survived":
         print("the unmutated tests do not pass in the scratch copy; nothing to measure")
         return 2
     jobs: list[tuple[Mutant, str | None]] = []
+    if args.rerun is not None:
+        old = json.loads(args.rerun.read_text(encoding="utf-8"))
+        wanted = {(m["module"], m["operator"], m["occurrence"]) for m in old["survivors"]}
+        args.modules = sorted({w[0] for w in wanted if w[0] != TABLE})
+        args.no_table = TABLE not in {w[0] for w in wanted}
+        args.sample = args.sample_total = 0
     for module in args.modules:
         if not (work / module).is_file():
             print(f"{module}: not in the tree, skipped")
@@ -341,26 +520,82 @@ def main(argv: list[str] | None = None) -> int:
         picked_t = rng.sample(tm, args.sample) if 0 < args.sample < len(tm) else tm
         print(f"{TABLE}: {len(tm)} table mutants, running {len(picked_t)}")
         jobs.extend(picked_t)
+    if args.rerun is not None:
+        jobs = [j for j in jobs if (j[0].module, j[0].operator, j[0].occurrence) in wanted]
+        for m, _ in jobs:  # the same mutant: its text must not have moved
+            assert any(m.text == o["text"] for o in old["survivors"]), m
     generated = len(jobs)
     if 0 < args.sample_total < len(jobs):
-        jobs = rng.sample(jobs, args.sample_total)
+        full = set(args.full or ())
+        fixed = [j for j in jobs if j[0].module in full or (j[0].module == TABLE and full)]
+        rest = [j for j in jobs if j not in fixed]
+        jobs = fixed + rng.sample(rest, min(args.sample_total, len(rest)))
         jobs.sort(key=lambda j: (j[0].module, j[0].line))
-    print(f"running {len(jobs)} of {generated} mutants")
+        print(f"in full: {len(fixed)}; sampled: {min(args.sample_total, len(rest))} of {len(rest)}")
+    # run in a seeded random order, so that a run stopped early is still a random sample
+    # of the mutants drawn (the report is rewritten after each mutant)
+    rng.shuffle(jobs)
+    done: dict[tuple[str, int, str, str], tuple[str, float]] = {}
+    ambiguous: set[tuple[str, int, str, str]] = set()
+    if args.resume is not None:
+        pat = re.compile(r"^\[\d+/\d+\] (\w+) +([\d.]+) s (\S+?):(\d+) (\S+) (.*)$")
+        for row in args.resume.read_text(encoding="utf-8").splitlines():
+            hit = pat.match(row)
+            if hit:
+                outcome, secs, module, line, op, text = hit.groups()
+                key = (module, int(line), op, text)
+                # two occurrences on one line with different outcomes cannot be told apart
+                # in the log: run them again
+                if key in done and done[key][0] != outcome:
+                    ambiguous.add(key)
+                done[key] = (outcome, float(secs))
+        for key in ambiguous:
+            del done[key]
+    print(f"running {len(jobs)} of {generated} mutants ({len(done)} from {args.resume})")
+    ran: list[Mutant] = []
     for k, (m, source) in enumerate(jobs, 1):
         t0 = time.perf_counter()
-        if source is None:
+        key = (m.module, m.line, m.operator, m.text)
+        if key in done:
+            m.outcome, m.seconds = done[key]
+            m.outcome = "survived" if m.outcome == "equivalent" else m.outcome
+        elif source is None:
             m.outcome = run_cosmic_ray_mutant(work, m, args.timeout)
         else:
             m.outcome = run_table_mutant(work, source, args.timeout)
-        m.seconds = time.perf_counter() - t0
+        if key not in done:
+            m.seconds = time.perf_counter() - t0
         if m.outcome == "survived":
             m.equivalent = EQUIVALENT.get((m.module, m.operator, m.where, m.text), "")
             m.outcome = "equivalent" if m.equivalent else m.outcome
         print(
-            f"[{k}/{len(jobs)}] {m.outcome:11s} {m.module}:{m.line} {m.operator} {m.text}",
+            f"[{k}/{len(jobs)}] {m.outcome:11s} {m.seconds:5.0f} s {m.module}:{m.line} "
+            f"{m.operator} {m.text}",
             flush=True,
         )
-    report = summarise([m for m, _ in jobs])
+        ran.append(m)
+        if args.json:
+            _write(args.json, ran, generated, args.seed, len(jobs))
+    finished = [m for m, _ in jobs]
+    if args.rerun is not None:
+        # the report's other mutants (killed, incompetent) stand; the survivors as re-run
+        again = {(m.module, m.operator, m.occurrence) for m in finished}
+        finished += [
+            Mutant(**o)
+            for o in old["mutants"]
+            if (o["module"], o["operator"], o["occurrence"]) not in again
+        ]
+        generated = old.get("generated", generated)
+        args.seed = old.get("seed", args.seed)
+    report = summarise(finished)
+    if args.full is not None and args.sample_total:
+        # the modules run in full and the random sample of the rest, each with its own figure
+        whole = set(args.full)
+        for key, part in (
+            ("in_full", [m for m, _ in jobs if m.module in whole or m.module == TABLE]),
+            ("sample", [m for m, _ in jobs if not (m.module in whole or m.module == TABLE)]),
+        ):
+            report[key] = {k: v for k, v in summarise(part).items() if k != "mutants"}
     report["generated"] = generated
     report["seed"] = args.seed
     print(json.dumps({k: v for k, v in report.items() if k != "mutants"}, indent=1))
@@ -370,6 +605,25 @@ def main(argv: list[str] | None = None) -> int:
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)
     return 0
+
+
+def _write(path: Path, ran: list[Mutant], generated: int, seed: int, planned: int) -> None:
+    """The report so far (a run stopped early leaves the mutants it finished)."""
+    report = summarise(ran)
+    report.update(generated=generated, seed=seed, planned=planned, finished=len(ran))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+
+
+def wilson95(k: int, n: int) -> list[float] | None:
+    """95 % Wilson score interval of a proportion k/n, in percent (for a sampled figure)."""
+    if n == 0:
+        return None
+    z = 1.959963984540054
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [round(100 * (centre - half), 1), round(100 * (centre + half), 1)]
 
 
 def summarise(mutants: list[Mutant]) -> dict[str, Any]:
@@ -390,6 +644,7 @@ def summarise(mutants: list[Mutant]) -> dict[str, Any]:
         "killed_pct_of_non_equivalent": 100.0 * killed / (killed + survived)
         if killed + survived
         else None,
+        "killed_pct_wilson95": wilson95(killed, killed + survived),
         "survivors": [asdict(m) for m in mutants if m.outcome == "survived"],
         "equivalent_mutants": [asdict(m) for m in mutants if m.outcome == "equivalent"],
         "mutants": [asdict(m) for m in mutants],
