@@ -67,9 +67,12 @@ def test_dask_cluster_gives_the_process_pool_table(config: object) -> None:
     specs = generate_trips(SEED, 3, start=9)  # 53-62 s trips
     with ProcessPoolExecutor(2) as pool:
         local = run_campaign(specs, config, pool)  # type: ignore[arg-type]
+    # the scheduler's HTTP server on a free port and no dashboard: its default port 8787 may be
+    # held by another run, and distributed's warning about that fails the start under
+    # filterwarnings = error (as tests/bench_tests/tuning/toy_bench.py QUIET_LOCAL_CLUSTER)
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None,
+        dashboard_address=":0", scheduler_kwargs={"dashboard": False},
     ) as cluster:  # fmt: skip
         address = "dask://" + cluster.scheduler_address.removeprefix("tcp://")
         with DaskExecutor(address) as dask:
