@@ -309,7 +309,11 @@ def hydraulic_drive(
     """P/M motors the carrier demand plus the drag of the unfuelled engine it turns."""
     kdp = d.kdp
     if seq.sequenced and kdp > 0.0 and d.carrier_demand_nm > 0.0:
-        o.x = (d.carrier_demand_nm + c.drag_nm_at(f.engine_speed_radps)) / kdp
+        # plus the P/M's own friction (pm_loss_feedforward: its Coulomb loss, proportional to
+        # the pressure like kdp, so a constant displacement): without it a hydraulic launch
+        # gave 70 N m (15-30 %) less than asked and fell behind the trace until the driver's
+        # integrator caught up (campaign trip-12-0002: 1.1 % short of the conventional bus)
+        o.x = (d.carrier_demand_nm + c.drag_nm_at(f.engine_speed_radps)) / kdp + c.pm_loss_x
 
 
 def dynamic_hydraulic_start(

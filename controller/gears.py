@@ -7,11 +7,23 @@ wheels, but never into a gear that would over-speed the P/M. In every mode using
 upshift is forced when the P/M would exceed ``pm_speed_margin`` x its maximum speed.
 A shift is held for at least ``min_time_between_shifts_s``; during a shift (gear reported 0)
 the request holds.
+
+Driving, the selector also upshifts when the gearbox input turns faster than
+:data:`REV_LIMIT_FRACTION` of the engine's maximum speed, and never downshifts into such a gear,
+whatever the schedule says: the schedule is a function of pedal and speed, and a full-pedal
+upshift line above the speed the engine's governor allows in a gear leaves the bus in it at the
+governor for good (at 0f474f7 the baseline's 3 -> 4 line at 55 km/h, 3rd gear governed at
+54.5 km/h: a 60 km/h cruise held 54.5 km/h, campaign trip-12-0067, 6.6 % short).
 """
 
 from __future__ import annotations
 
 from controller.compiled import CompiledCalibration
+
+# Upshift above this fraction of the engine's maximum speed (the governor's droop begins
+# below it: the engine at full load reached 2406 of its 2500 rpm); 0.9 leaves every full-pedal
+# upshift line of the shipped schedules where it is except one above it (see the docstring).
+REV_LIMIT_FRACTION = 0.9
 
 
 class GearSelector:
@@ -59,13 +71,20 @@ class GearSelector:
                     new = g - 1
         else:
             p = 0.0 if accel_pedal < 0.0 else (1.0 if accel_pedal > 1.0 else accel_pedal)
+            rev_limit = REV_LIMIT_FRACTION * c.engine_max_radps
             if g < n:
                 lo, hi = c.up_mps[g - 1]
-                if speed_mps > lo + (hi - lo) * p:
+                if (
+                    speed_mps > lo + (hi - lo) * p
+                    or wheel_radps * c.overall_ratio(g) > rev_limit
+                ):
                     new = g + 1
             if new == g and g > 1:
                 lo, hi = c.down_mps[g - 2]
-                if speed_mps < lo + (hi - lo) * p:
+                if (
+                    speed_mps < lo + (hi - lo) * p
+                    and wheel_radps * c.overall_ratio(g - 1) <= rev_limit
+                ):
                     new = g - 1
         if (
             new == g
