@@ -563,8 +563,11 @@ class Control(_Section):
     engine_speed_bandwidth_radps: float = F(0.5, 50, "rad/s", "Engine speed governor bandwidth")
     sync_max_displacement: float = F(0.01, 1, "1", "Largest displacement used to synchronise")
     pm_loss_feedforward: float = F(
-        0, 0.5, "1", "Displacement that balances the P/M's own friction (its Coulomb loss, proportional to "
-        "the pressure): fed forward by the free-shaft governor (C2 open) and by hydraulic drive"
+        0,
+        0.5,
+        "1",
+        "Displacement that balances the P/M's own friction (its Coulomb loss, proportional to "
+        "the pressure): fed forward by the free-shaft governor (C2 open) and by hydraulic drive",
     )
     pm_speed_integral_gain: float = F(
         0, 10, "1/rad", "P/M free-shaft governor: integral gain, displacement per rad of error"

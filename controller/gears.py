@@ -74,10 +74,7 @@ class GearSelector:
             rev_limit = REV_LIMIT_FRACTION * c.engine_max_radps
             if g < n:
                 lo, hi = c.up_mps[g - 1]
-                if (
-                    speed_mps > lo + (hi - lo) * p
-                    or wheel_radps * c.overall_ratio(g) > rev_limit
-                ):
+                if speed_mps > lo + (hi - lo) * p or wheel_radps * c.overall_ratio(g) > rev_limit:
                     new = g + 1
             if new == g and g > 1:
                 lo, hi = c.down_mps[g - 2]
