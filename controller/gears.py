@@ -76,13 +76,19 @@ class GearSelector:
                 lo, hi = c.up_mps[g - 1]
                 if speed_mps > lo + (hi - lo) * p or wheel_radps * c.overall_ratio(g) > rev_limit:
                     new = g + 1
-            if new == g and g > 1:
-                lo, hi = c.down_mps[g - 2]
-                if (
+            # downshift straight to the lowest gear the schedule wants at this speed and pedal
+            # (skip shifts): each shift is a torque interruption (0.4 s in neutral, and in the
+            # P/M modes the P/M unloaded first). Braking ends in a high gear (regeneration
+            # hardly downshifts), and one gear at a time a hop's dip at 5 km/h took 3 -> 2 ->
+            # 1 with two interruptions in 1.5 s (campaign trip-12-0019)
+            while 1 < new <= g:
+                lo, hi = c.down_mps[new - 2]
+                if not (
                     speed_mps < lo + (hi - lo) * p
-                    and wheel_radps * c.overall_ratio(g - 1) <= rev_limit
+                    and wheel_radps * c.overall_ratio(new - 1) <= rev_limit
                 ):
-                    new = g - 1
+                    break
+                new -= 1
         if (
             new == g
             and g < n

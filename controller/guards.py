@@ -130,6 +130,19 @@ def engine_cannot_run_coupled(f: SensorFrame, c: CompiledCalibration, t: Timers)
     return not engine_can_run_coupled(f, c, t)
 
 
+def dynamic_start_out_of_reach(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """No dynamic start can follow: the engine could not run coupled, or the bus stands
+    (below the stop speed) with nothing turning the engine to firing speed. A bus still
+    moving stays in hydraulic drive until it turns the engine fast enough (engine drive then
+    fires it as the bus turns it). Without the standing case a crush-loaded bus at rest on
+    +7.3 % with the accumulator drained (demand enough to lug, so "can run coupled") had
+    neither way out and stood in hydraulic drive at p_min to the end of the trip (campaign
+    trip-12-0080)."""
+    if not engine_can_run_coupled(f, c, t):
+        return True
+    return f.vehicle_speed_mps < c.stop_mps and not engine_can_fire(f, c, t)
+
+
 def hydraulic_launch_ready(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """Enough pressure for a hydraulic launch, slow enough for hydraulic drive."""
     return (

@@ -252,12 +252,13 @@ TRANSITIONS: list[dict[str, Any]] = [
         ],
     },
     {
-        # below idle speed the engine would drive the bus up to it if fired coupled: engine
-        # drive instead, which starts it with C0 open and launches through C0 slip
+        # below idle speed the engine would drive the bus up to it if fired coupled, or
+        # nothing turns it to firing speed: engine drive instead, which starts it with C0
+        # open and launches through C0 slip
         "trigger": "hydraulic_drive_ends_at_crawl",
         "source": M.HYDRAULIC_DRIVE,
         "dest": M.ENGINE_DRIVE,
-        "conditions": [g.dwell_elapsed, g.hydraulic_drive_should_end, g.engine_cannot_run_coupled],
+        "conditions": [g.dwell_elapsed, g.hydraulic_drive_should_end, g.dynamic_start_out_of_reach],
     },
     {
         "trigger": "engine_fired",

@@ -8,10 +8,13 @@ not fixed yet are listed in docs/campaign.md (Findings).
 |---|---|---|
 | 0067 | 60 km/h cruise held at 54.5 km/h in 3rd: full-pedal 3 -> 4 line (55 km/h) above the governed speed | rev-limit upshift (``controller.gears``) |
 | 0002 | hydraulic launches short of the demand by the P/M's friction (70 N m) | P/M loss feed-forward in hydraulic drive |
+| 0019 | a hop's dip at 5 km/h after braking in 3rd: 3 -> 2 -> 1, two torque interruptions in 1.5 s (1.32 % short once the P/M feed-forward was in) | skip downshifts (``controller.gears``) |
+| 0080 | crush load at rest on +7.3 %, accumulator drained, full pedal: neither way out of hydraulic drive held (the demand made "can run coupled" true, nothing turned the engine to firing speed); stood at p_min to the end | ``dynamic_start_out_of_reach`` guards ``hydraulic_drive_ends_at_crawl`` |
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import pytest
@@ -58,6 +61,68 @@ def test_the_selector_upshifts_out_of_the_engine_governor(compiled: CompiledCali
     sel = GearSelector(compiled)
     sel.requested = 3
     assert sel.step(40.0 * KMH, 1.0, 3, regen=False, ring_factor=0.0) == 3
+
+
+def test_the_selector_skips_gears_on_a_downshift(compiled: CompiledCalibration) -> None:
+    """Braking ended in 3rd at 5 km/h; the accelerator goes down: straight to 1st."""
+    sel = GearSelector(compiled)
+    sel.requested = 3
+    assert sel.step(5.0 * KMH, 0.1, 3, regen=False, ring_factor=0.0) == 1
+    sel = GearSelector(compiled)
+    sel.requested = 3
+    assert sel.step(15.0 * KMH, 0.1, 3, regen=False, ring_factor=0.0) == 2
+
+
+def test_hydraulic_drive_always_has_a_way_out_at_rest(compiled: CompiledCalibration) -> None:
+    """At rest, engine stopped, full pedal on a hill: a dynamic start is out of reach."""
+    from controller import guards as g
+    from controller.signals import SensorFrame
+
+    f = SensorFrame(
+        accel_pedal=1.0,
+        brake_pedal=0.0,
+        vehicle_speed_mps=0.0,
+        engine_speed_radps=0.0,
+        pm_speed_radps=0.0,
+        ring_speed_radps=0.0,
+        carrier_speed_radps=0.0,
+        accumulator_pressure_pa=140e5,
+        accumulator_gas_temperature_k=300.0,
+        c0_pressure_pa=20e5,
+        c1_pressure_pa=20e5,
+        c2_pressure_pa=20e5,
+        c0_locked=True,
+        c1_locked=True,
+        c2_locked=True,
+        engine_running=False,
+        gear=1,
+        key_on=True,
+    )
+    t = g.Timers()
+    assert g.engine_can_run_coupled(f, compiled, t)  # the demand is enough to lug
+    assert not g.engine_can_fire(f, compiled, t)
+    assert g.dynamic_start_out_of_reach(f, compiled, t)
+    # moving and turning the engine above firing speed: the dynamic start stays possible
+    w = 500.0 * 3.141592653589793 / 30.0
+    moving = dataclasses.replace(f, vehicle_speed_mps=4.0 * KMH, engine_speed_radps=w,
+                                 carrier_speed_radps=w)  # fmt: skip
+    assert not g.dynamic_start_out_of_reach(moving, compiled, t)
+
+
+@pytest.mark.slow
+def test_trip_0019_a_dip_to_5_kmh_is_one_downshift() -> None:
+    verdict, _ = _campaign_trip(19)
+    assert verdict.ok, (verdict.failed, verdict.values)
+
+
+@pytest.mark.slow
+def test_trip_0080_the_bus_does_not_stand_in_hydraulic_drive() -> None:
+    """Vehicle-limited (the conventional bus falls behind too); at 0f474f7 plus the P/M
+    feed-forward and skip shifts the hybrid stood still from 94 s to the end (25.5 %)."""
+    verdict, figures = _campaign_trip(80)
+    h, c = figures["hybrid"], figures["conventional"]
+    assert h["distance_km"] >= 0.9 * c["distance_km"]
+    assert verdict.values["invariant_violations"] == 0
 
 
 @pytest.mark.slow

@@ -46,14 +46,6 @@ def test_ci_subset_is_deterministic_across_processes(
     assert report.results_csv(here) == report.results_csv([pooled[i] for i in short])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "issue 12's controller fixes integrated (at a7091dd 8 of the 20 failed): 1 of the 20 "
-        "fails, trip-12-0002 distance_dev_pct 1.08 % (bound 1 %; four hops to 18-21 km/h on up to "
-        "+7.7 %, empty bus, accumulator full at the start); every other property holds on all 20"
-    ),
-)
 def test_ci_subset_passes_every_property(
     subset: tuple[list[TripSpec], list[TripOutcome]],
 ) -> None:
