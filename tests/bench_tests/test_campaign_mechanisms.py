@@ -1,0 +1,143 @@
+"""Issue 12, the mechanisms the 100-trip robustness campaign of seed 12 found at 0f474f7 (84 of
+100 trips passed), each with the campaign trip that showed it, run again here through the
+campaign's own runner and judge (both buses, the trip's passengers, charge and temperature),
+and where the mechanism is a single rule, a unit test of that rule. The mechanisms found and
+not fixed yet are listed in docs/campaign.md (Findings).
+
+| trip | what happened | fix |
+|---|---|---|
+| 0067 | 60 km/h cruise held at 54.5 km/h in 3rd: full-pedal 3 -> 4 line (55 km/h) above the governed speed | rev-limit upshift (``controller.gears``) |
+| 0002 | hydraulic launches short of the demand by the P/M's friction (70 N m) | P/M loss feed-forward in hydraulic drive |
+| 0019 | a hop's dip at 5 km/h after braking in 3rd: 3 -> 2 -> 1, two torque interruptions in 1.5 s (1.32 % short once the P/M feed-forward was in) | skip downshifts (``controller.gears``) |
+| 0080 | crush load at rest on +7.3 %, accumulator drained, full pedal: neither way out of hydraulic drive held (the demand made "can run coupled" true, nothing turned the engine to firing speed); stood at p_min to the end | ``dynamic_start_out_of_reach`` guards ``hydraulic_drive_ends_at_crawl`` |
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import pytest
+
+from bench.campaign.generator import generate_trips
+from bench.campaign.properties import judge
+from bench.campaign.runner import run_trip
+from controller import load_calibration
+from controller.compiled import CompiledCalibration
+from controller.gears import GearSelector
+
+KMH = 1.0 / 3.6
+
+
+@pytest.fixture(scope="module")
+def compiled() -> CompiledCalibration:
+    return CompiledCalibration.from_calibration(load_calibration("baseline"))
+
+
+def _campaign_trip(index: int) -> tuple[Any, Any]:
+    """Trip ``index`` of seed 12, both runs, judged: (verdict, figures)."""
+    from plant.params import load_vehicle_data
+
+    _, table = load_vehicle_data("zk6126hg")
+    spec = generate_trips(12, 1, start=index)[0]
+    figures, _ = run_trip(
+        spec,
+        load_calibration("baseline"),
+        load_calibration("conventional"),
+        table,
+        "zk6126hg",
+        0.01,
+    )
+    return judge(figures), figures
+
+
+def test_the_selector_upshifts_out_of_the_engine_governor(compiled: CompiledCalibration) -> None:
+    """3rd gear at 54.5 km/h and full pedal: the schedule's line (55 km/h) is above what the
+    governed engine reaches in 3rd; the selector must upshift anyway, and not before the rev
+    limit at a part pedal that the schedule keeps in 3rd."""
+    sel = GearSelector(compiled)
+    sel.requested = 3
+    assert sel.step(54.5 * KMH, 1.0, 3, regen=False, ring_factor=0.0) == 4
+    sel = GearSelector(compiled)
+    sel.requested = 3
+    assert sel.step(40.0 * KMH, 1.0, 3, regen=False, ring_factor=0.0) == 3
+
+
+def test_the_selector_skips_gears_on_a_downshift(compiled: CompiledCalibration) -> None:
+    """Braking ended in 3rd at 5 km/h; the accelerator goes down: straight to 1st."""
+    sel = GearSelector(compiled)
+    sel.requested = 3
+    assert sel.step(5.0 * KMH, 0.1, 3, regen=False, ring_factor=0.0) == 1
+    sel = GearSelector(compiled)
+    sel.requested = 3
+    assert sel.step(15.0 * KMH, 0.1, 3, regen=False, ring_factor=0.0) == 2
+
+
+def test_hydraulic_drive_always_has_a_way_out_at_rest(compiled: CompiledCalibration) -> None:
+    """At rest, engine stopped, full pedal on a hill: a dynamic start is out of reach."""
+    from controller import guards as g
+    from controller.signals import SensorFrame
+
+    f = SensorFrame(
+        accel_pedal=1.0,
+        brake_pedal=0.0,
+        vehicle_speed_mps=0.0,
+        engine_speed_radps=0.0,
+        pm_speed_radps=0.0,
+        ring_speed_radps=0.0,
+        carrier_speed_radps=0.0,
+        accumulator_pressure_pa=140e5,
+        accumulator_gas_temperature_k=300.0,
+        c0_pressure_pa=20e5,
+        c1_pressure_pa=20e5,
+        c2_pressure_pa=20e5,
+        c0_locked=True,
+        c1_locked=True,
+        c2_locked=True,
+        engine_running=False,
+        gear=1,
+        key_on=True,
+    )
+    t = g.Timers()
+    assert g.engine_can_run_coupled(f, compiled, t)  # the demand is enough to lug
+    assert not g.engine_can_fire(f, compiled, t)
+    assert g.dynamic_start_out_of_reach(f, compiled, t)
+    # moving and turning the engine above firing speed: the dynamic start stays possible
+    w = 500.0 * 3.141592653589793 / 30.0
+    moving = dataclasses.replace(f, vehicle_speed_mps=4.0 * KMH, engine_speed_radps=w,
+                                 carrier_speed_radps=w)  # fmt: skip
+    assert not g.dynamic_start_out_of_reach(moving, compiled, t)
+
+
+@pytest.mark.slow
+def test_trip_0019_a_dip_to_5_kmh_is_one_downshift() -> None:
+    verdict, _ = _campaign_trip(19)
+    assert verdict.ok, (verdict.failed, verdict.values)
+
+
+@pytest.mark.slow
+def test_trip_0080_the_bus_does_not_stand_in_hydraulic_drive() -> None:
+    """Vehicle-limited (the conventional bus falls behind too); at 0f474f7 plus the P/M
+    feed-forward and skip shifts the hybrid stood still from 94 s to the end (25.5 %)."""
+    verdict, figures = _campaign_trip(80)
+    h, c = figures["hybrid"], figures["conventional"]
+    assert h["distance_km"] >= 0.9 * c["distance_km"]
+    assert verdict.values["invariant_violations"] == 0
+
+
+@pytest.mark.slow
+def test_trip_0067_a_60_kmh_cruise_reaches_60_kmh() -> None:
+    verdict, figures = _campaign_trip(67)
+    assert verdict.ok, (verdict.failed, verdict.values)
+    assert figures["hybrid"]["trace_rms_kmh"] <= 1.0
+
+
+@pytest.mark.slow
+def test_trip_0002_hydraulic_launches_keep_up_with_the_conventional_bus() -> None:
+    """Four hops on up to +7.7 % with the accumulator full: 1.08 % short at 0f474f7."""
+    verdict, _ = _campaign_trip(2)
+    assert verdict.ok, (verdict.failed, verdict.values)
+
+
+# The campaign's module docstring table is wider than the line limit on purpose.
+# ruff: noqa: E501
