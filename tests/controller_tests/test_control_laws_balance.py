@@ -87,7 +87,10 @@ def test_hydraulic_drive_asks_for_demand_plus_drag(kdp: float) -> None:
     demand = 400.0
     d = _derived(kdp, demand_nm=demand)
     o = _law(hydraulic_drive, d)
-    expected = (demand + C.drag_nm_at(FRAME.engine_speed_radps)) / kdp
+    # the demand and the dragged engine's torque at the ring, plus the P/M's own Coulomb
+    # friction, a constant displacement (pm_loss_feedforward, issue 12 campaign trip 0002)
+    expected = (demand + C.drag_nm_at(FRAME.engine_speed_radps)) / kdp + C.pm_loss_x
+    assert C.pm_loss_x > 0.0
     assert o.x == pytest.approx(expected, rel=1e-12)
     assert _law(hydraulic_drive, _derived(0.0, demand_nm=demand)).x == 0.0
     assert _law(hydraulic_drive, _derived(kdp, demand_nm=0.0)).x == 0.0
