@@ -59,18 +59,22 @@ NOMINAL = SensorFrame(
 RANGE = int(Fault.SENSOR_OUT_OF_RANGE)
 
 
-def _held(name: str, value: float, ticks: int) -> tuple[int, SensorFrame]:
-    """The faults confirmed on any of ``ticks`` ticks of ``name`` held at ``value`` (the monitor
-    only detects; the fault-reaction policy decides what a confirmation does), and the last
-    frame it passed on."""
-    mon = FaultMonitor(CAL)
-    frame = dataclasses.replace(NOMINAL, **{name: value})
+def _run(frame: SensorFrame, ticks: int, cal: CompiledCalibration = CAL) -> tuple[int, SensorFrame]:
+    """The faults confirmed on any of ``ticks`` ticks of ``frame`` held (the monitor only
+    detects; the fault-reaction policy decides what a confirmation does), and the last frame
+    it passed on."""
+    mon = FaultMonitor(cal)
     out = frame
     confirmed = 0
     for _ in range(ticks):
         out = mon.step(frame, 0.0)
         confirmed |= mon.confirmed
     return confirmed, out
+
+
+def _held(name: str, value: float, ticks: int) -> tuple[int, SensorFrame]:
+    """:func:`_run` with ``name`` held at ``value`` on the nominal frame."""
+    return _run(dataclasses.replace(NOMINAL, **{name: value}), ticks)
 
 
 def _beyond(x: float, direction: float) -> float:
@@ -137,15 +141,10 @@ def test_no_rate_check_across_a_sample_out_of_range() -> None:
 
 
 def _frozen_confirmed(accel: float, brake: float, n: int) -> int:
-    mon = FaultMonitor(CAL)
     frame = dataclasses.replace(
         NOMINAL, vehicle_speed_mps=5.0, accel_pedal=accel, brake_pedal=brake
     )
-    confirmed = 0
-    for _ in range(n):
-        mon.step(frame, 0.0)
-        confirmed |= mon.confirmed
-    return confirmed
+    return _run(frame, n)[0]
 
 
 # A stuck speed signal is confirmed only with a moving witness (the carrier, C0 locked): held by
@@ -175,9 +174,5 @@ def test_a_steady_near_zero_speed_with_a_steady_witness_is_not_frozen() -> None:
         c0_locked=True,
         carrier_speed_radps=witness_v / c.wheel_radius_m * c.overall_ratio(NOMINAL.gear),
     )
-    mon = FaultMonitor(c)
-    confirmed = 0
-    for _ in range(3 * c.frozen_ticks):
-        mon.step(frame, 0.0)
-        confirmed |= mon.confirmed
+    confirmed, _ = _run(frame, 3 * c.frozen_ticks, c)
     assert not confirmed & FROZEN
