@@ -55,6 +55,10 @@ DEFAULT_INPUTS: dict[str, Any] = {
     "key_on": True,
 }
 SENSOR_NOISE = "sensor_noise"  # held input of the stand-in: False turns its sensor noise off
+# the stand-in's sensor noise amplitudes: the speed's is below the frozen-speed tolerance, the
+# pressure's (0.1 bar) above the frozen-pressure tolerance (frozen_pressure_tolerance_bar)
+_SPEED_NOISE_MPS = 1e-6
+_PRESSURE_NOISE_PA = 1e4
 _KINEMATIC = (
     "engine_speed_radps",
     "pm_speed_radps",
@@ -115,7 +119,7 @@ class IdealActuators:
             ]
             self.locked = applied
             self.gear = cmd.requested_gear
-        v, p, dither = self._measured(inputs)
+        v, p, noise = self._measured(inputs)
         gear = int(inputs.get("gear", self.gear))
         c0l, c1l, c2l = (
             bool(inputs.get("c0_locked", self.locked[0])),
@@ -142,25 +146,24 @@ class IdealActuators:
         merged = dict(DEFAULT_INPUTS)
         merged.update(values)
         merged.update(inputs)
-        merged["vehicle_speed_mps"] = v + dither if v > 0.0 else v
-        # +-0.1 bar: more than the frozen-pressure tolerance (frozen_pressure_tolerance_bar)
-        merged["accumulator_pressure_pa"] = p + 1e10 * dither  # +-1e4 Pa, 0 with the noise off
+        merged["vehicle_speed_mps"] = v + noise * _SPEED_NOISE_MPS if v > 0.0 else v
+        merged["accumulator_pressure_pa"] = p + noise * _PRESSURE_NOISE_PA
         return SensorFrame(**{f.name: merged[f.name] for f in dataclasses.fields(SensorFrame)})
 
     def _measured(self, inputs: Mapping[str, Any]) -> tuple[float, float, float]:
         """The held vehicle speed (m/s) and accumulator pressure (Pa), slewed at plausible
-        rates (10 m/s^2, 1500 bar/s), and this tick's speed noise (m/s, +-1e-6, 0 with
-        ``sensor_noise = False``)."""
+        rates (10 m/s^2, 1500 bar/s), and the sign of this tick's sensor noise (+1 and -1 on
+        alternate ticks, 0 with ``sensor_noise = False``)."""
         # measured speed and pressure move at plausible rates and carry a little sensor noise,
         # so that a held input is neither implausible nor frozen (the frozen-speed check needs
         # a moving witness besides; the stand-in's carrier agrees)
         self.tick += 1
-        dither = (1e-6 if self.tick % 2 else -1e-6) if inputs.get(SENSOR_NOISE, True) else 0.0
+        noise = (1.0 if self.tick % 2 else -1.0) if inputs.get(SENSOR_NOISE, True) else 0.0
         v = self._slew(self.v_mps, float(inputs.get("vehicle_speed_mps", 0.0)), 0.1)
         self.v_mps = v
         p = self._slew(self.p_pa, float(inputs.get("accumulator_pressure_pa", 250e5)), 15e5)
         self.p_pa = p
-        return v, p, dither
+        return v, p, noise
 
     def _engine_fires(self, v: float, gear: int, c1l: bool) -> bool:
         """Whether the engine runs after last tick's commands: stopped without fuel, running
