@@ -34,13 +34,16 @@ import ast
 import json
 import math
 import os
+import queue
 import random
 import re
 import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -434,6 +437,9 @@ def main(argv: list[str] | None = None) -> int:
         help="with --sample-total: these modules (and the table, unless --no-table) run in full,"
         " the sample is drawn from the rest",
     )
+    ap.add_argument(
+        "--workers", type=int, default=1, help="mutants run at once, each in its own scratch copy"
+    )
     ap.add_argument("--json", type=Path, help="write every mutant and its outcome here")
     ap.add_argument("--keep", action="store_true", help="keep the scratch copy")
     ap.add_argument(
@@ -553,29 +559,49 @@ def main(argv: list[str] | None = None) -> int:
             del done[key]
     print(f"running {len(jobs)} of {generated} mutants ({len(done)} from {args.resume})")
     ran: list[Mutant] = []
-    for k, (m, source) in enumerate(jobs, 1):
+    # one scratch copy per worker: a mutant is applied to its own copy's file and undone there
+    copies: queue.Queue[Path] = queue.Queue()
+    copies.put(work)
+    for i in range(1, max(1, args.workers)):
+        clone = work.with_name(f"{work.name}-w{i}")
+        shutil.copytree(work, clone)
+        copies.put(clone)
+    lock = threading.Lock()
+
+    def run(job: tuple[Mutant, str | None]) -> None:
+        m, source = job
         t0 = time.perf_counter()
         key = (m.module, m.line, m.operator, m.text)
         if key in done:
             m.outcome, m.seconds = done[key]
             m.outcome = "survived" if m.outcome == "equivalent" else m.outcome
-        elif source is None:
-            m.outcome = run_cosmic_ray_mutant(work, m, args.timeout)
         else:
-            m.outcome = run_table_mutant(work, source, args.timeout)
-        if key not in done:
+            where = copies.get()
+            try:
+                if source is None:
+                    m.outcome = run_cosmic_ray_mutant(where, m, args.timeout)
+                else:
+                    m.outcome = run_table_mutant(where, source, args.timeout)
+            finally:
+                copies.put(where)
             m.seconds = time.perf_counter() - t0
         if m.outcome == "survived":
             m.equivalent = EQUIVALENT.get((m.module, m.operator, m.where, m.text), "")
             m.outcome = "equivalent" if m.equivalent else m.outcome
-        print(
-            f"[{k}/{len(jobs)}] {m.outcome:11s} {m.seconds:5.0f} s {m.module}:{m.line} "
-            f"{m.operator} {m.text}",
-            flush=True,
-        )
-        ran.append(m)
-        if args.json:
-            _write(args.json, ran, generated, args.seed, len(jobs))
+        with lock:
+            ran.append(m)
+            print(
+                f"[{len(ran)}/{len(jobs)}] {m.outcome:11s} {m.seconds:5.0f} s {m.module}:{m.line} "
+                f"{m.operator} {m.text}",
+                flush=True,
+            )
+            if args.json:
+                _write(args.json, ran, generated, args.seed, len(jobs))
+
+    # threads only wait on the test subprocesses; the order of the report is the jobs' order
+    with ThreadPoolExecutor(max_workers=max(1, args.workers)) as pool:
+        list(pool.map(run, jobs))
+    ran.sort(key=jobs_order(jobs))
     finished = [m for m, _ in jobs]
     if args.rerun is not None:
         # the report's other mutants (killed, incompetent) stand; the survivors as re-run
@@ -591,11 +617,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.full is not None and args.sample_total:
         # the modules run in full and the random sample of the rest, each with its own figure
         whole = set(args.full)
-        for key, part in (
+        for label, part in (
             ("in_full", [m for m, _ in jobs if m.module in whole or m.module == TABLE]),
             ("sample", [m for m, _ in jobs if not (m.module in whole or m.module == TABLE)]),
         ):
-            report[key] = {k: v for k, v in summarise(part).items() if k != "mutants"}
+            report[label] = {k: v for k, v in summarise(part).items() if k != "mutants"}
     report["generated"] = generated
     report["seed"] = args.seed
     print(json.dumps({k: v for k, v in report.items() if k != "mutants"}, indent=1))
@@ -603,8 +629,17 @@ def main(argv: list[str] | None = None) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
     if not args.keep:
-        shutil.rmtree(work, ignore_errors=True)
+        for i in range(max(1, args.workers)):
+            shutil.rmtree(
+                work if i == 0 else work.with_name(f"{work.name}-w{i}"), ignore_errors=True
+            )
     return 0
+
+
+def jobs_order(jobs: list[tuple[Mutant, str | None]]) -> Any:
+    """Sort key: a mutant's place in the job list (workers finish out of order)."""
+    place = {id(m): i for i, (m, _) in enumerate(jobs)}
+    return lambda m: place[id(m)]
 
 
 def _write(path: Path, ran: list[Mutant], generated: int, seed: int, planned: int) -> None:
