@@ -102,7 +102,9 @@ TESTS = [
 ]
 TEST_COMMAND = f"{sys.executable} -m pytest -x -q -p no:cacheprovider " + " ".join(TESTS)
 # the stateful test in its quicker profile (30 examples x 30 steps, derandomized)
-TEST_ENV = {"HHB_HYPOTHESIS_PROFILE": "hhb-controller-dev"}
+TEST_ENV = {"HHB_HYPOTHESIS_PROFILE": "hhb-controller-dev", "PYTHONDONTWRITEBYTECODE": "1"}
+# (no bytecode cache: a .pyc is keyed by the source's mtime in whole seconds and its size, so two
+# mutants of the same size applied within a second could otherwise run the first one's code)
 # (module, operator, enclosing definition, the mutated line's text stripped) -> why no behaviour
 # can tell the mutant apart
 EQUIVALENT: dict[tuple[str, str, str, str], str] = {
@@ -373,35 +375,122 @@ def table_mutants(source: str) -> list[tuple[Mutant, str]]:
     return out
 
 
-def _run_tests(work: Path, timeout_s: float) -> str:
-    try:
-        r = subprocess.run(
-            [t for t in TEST_COMMAND.split() if (work / t).exists() or not t.startswith("tests/")],
+# The test runner each scratch copy keeps: one Python process that has imported what every test
+# run imports anyway (numpy, scipy, pydantic, transitions, pytest; not hypothesis, a pytest plugin
+# that imported early could not be assertion-rewritten) and forks a child per group of test files,
+# so that a mutant pays neither the interpreter's start nor those imports. The controller and the
+# tests are imported only in the children, after the mutant is on disk. The first group is the
+# test files that import the mutated module, the second every other file: most mutants are killed
+# by the first, without the second's collection; a survivor runs both, so the outcome is the one
+# of a single run over every file (the order changes, not the tests).
+_SERVER = r"""
+import os, signal, sys
+import numpy, scipy, pydantic, transitions, pytest
+for line in sys.stdin:
+    timeout_s, out, *files = line.split()
+    groups = " ".join(files).split("|")
+    rc = 0
+    for group in groups:
+        if not group.split():
+            continue
+        pid = os.fork()
+        if pid == 0:
+            fd = os.open(out, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+            os.dup2(fd, 1)
+            os.dup2(fd, 2)
+            signal.alarm(int(float(timeout_s)) + 1)
+            os._exit(int(pytest.main(["-x", "-q", "-p", "no:cacheprovider", *group.split()])))
+        rc = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+        if rc not in (0, 5):  # 5: nothing collected in that group
+            break
+    print(0 if rc == 5 else rc, flush=True)
+"""
+
+
+class TestServer:
+    """The forking test runner of one scratch copy (see _SERVER)."""
+
+    def __init__(self, work: Path) -> None:
+        self.work = work
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", _SERVER],
             cwd=work,
-            capture_output=True,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
             text=True,
-            timeout=timeout_s,
             env={**os.environ, **TEST_ENV},
         )
-    except subprocess.TimeoutExpired:
-        return "incompetent"
-    if r.returncode == 0:
+
+    def run(self, groups: list[list[str]], timeout_s: float) -> tuple[int, str]:
+        """(pytest's exit code, or -14 on the timeout; the failing group's output)."""
+        out = self.work / ".mutation-test-output.txt"
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        files = " | ".join(" ".join(g) for g in groups)
+        self.proc.stdin.write(f"{timeout_s} {out} {files}\n")
+        self.proc.stdin.flush()
+        rc = int(self.proc.stdout.readline())
+        return rc, out.read_text(encoding="utf-8", errors="replace") if out.exists() else ""
+
+
+_SERVERS: dict[Path, TestServer] = {}
+
+
+def _test_files(work: Path) -> list[str]:
+    return [t for t in TEST_COMMAND.split() if t.startswith("tests/") and (work / t).exists()]
+
+
+def _importers(work: Path, module: str | None) -> set[str]:
+    """The test files that import ``module`` (``controller/x.py``) by name."""
+    if module is None:
+        return set()
+    name = module.removesuffix(".py").replace("/", ".")
+    pattern = re.compile(rf"\b(from {re.escape(name)} import|import {re.escape(name)}\b)")
+    parent, leaf = name.rsplit(".", 1)
+    from_parent = re.compile(rf"\bfrom {re.escape(parent)} import [^\n]*\b{leaf}\b")
+    return {
+        t
+        for t in _test_files(work)
+        if pattern.search(text := (work / t).read_text(encoding="utf-8"))
+        or from_parent.search(text)
+    }
+
+
+def _run_tests(work: Path, timeout_s: float, module: str | None = None) -> str:
+    server = _SERVERS.get(work)
+    if server is None:
+        server = _SERVERS[work] = TestServer(work)
+    files = _test_files(work)
+    first = _importers(work, module)
+    groups = [[t for t in files if t in first], [t for t in files if t not in first]]
+    rc, output = server.run(groups, timeout_s)
+    if rc == 0:
         return "survived"
+    if rc < 0:  # the alarm: the run timed out (a mutant that loops)
+        return "incompetent"
     # 2: the tests could not be collected; a mutant that does not even import is incompetent
-    if r.returncode != 1 and ("SyntaxError" in r.stdout or "ImportError" in r.stdout):
+    if rc != 1 and ("SyntaxError" in output or "ImportError" in output):
         return "incompetent"
     return "killed"
 
 
+_APPLY = threading.Lock()
+
+
 def run_cosmic_ray_mutant(work: Path, m: Mutant, timeout_s: float) -> str:
     """Apply one cosmic-ray mutation on disk in the scratch copy, run the tests, restore."""
+    import cosmic_ray.plugins
+    from cosmic_ray.mutating import apply_mutation
+
     path = work / m.module
     original = path.read_bytes()
     try:
-        applied = _cosmic_ray("apply", m.module, m.operator, str(m.occurrence), cwd=work)
-        if applied.returncode != 0:
+        with _APPLY:  # cosmic-ray's parser is not known to be thread-safe; applying is quick
+            _, mutated = apply_mutation(
+                path, cosmic_ray.plugins.get_operator(m.operator)(), m.occurrence
+            )
+        if mutated is None:
             return "incompetent"
-        return _run_tests(work, timeout_s)
+        return _run_tests(work, timeout_s, m.module)
     finally:
         path.write_bytes(original)
 
@@ -411,7 +500,7 @@ def run_table_mutant(work: Path, source: str, timeout_s: float) -> str:
     original = path.read_bytes()
     try:
         path.write_text(source, encoding="utf-8")
-        return _run_tests(work, timeout_s)
+        return _run_tests(work, timeout_s, TABLE)
     finally:
         path.write_bytes(original)
 
