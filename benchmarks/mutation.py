@@ -1,7 +1,7 @@
 """Mutation strength of the controller tests and the scenario files (cosmic-ray).
 
     ./run pip install -e '.[mutation]'                      # once: cosmic-ray, a dev extra
-    ./run python benchmarks/mutation.py                     # every mutant (hours on 2 cores)
+    ./run python benchmarks/mutation.py --workers 2 --json out/mutation.json   # every mutant
     ./run python benchmarks/mutation.py --sample-total 90 --seed 16 --json out/mutation.json
     ./run python benchmarks/mutation.py --rerun out/mutation.json --tests NEW_TEST_FILES...
 
@@ -17,8 +17,8 @@ never touched):
   own, since a table is data to cosmic-ray: two rows that share a source swapped (priority),
   one guard condition dropped from a row.
 
-Each mutant runs the behaviour tests listed in ``TESTS`` (below, the fastest killers first,
-``-x``; ``test_controller_scenarios.py`` runs every scenario file of ``examples/scenarios``; the
+Each mutant runs the behaviour tests listed in ``TESTS`` (below; ``-x``; the files that import
+the mutated module first, then the others; ``test_controller_scenarios.py`` runs every scenario file of ``examples/scenarios``; the
 stateful test in its dev profile), not the README-chart or law-table checks, which do not
 count, nor the closed-loop bench tests. A mutant is *killed* when a test fails, *survived*
 when all pass, *incompetent* when the mutated code cannot even be imported or the run times out
@@ -73,8 +73,8 @@ KEEP = re.compile(
     r"|AddNot|ReplaceUnaryOperator_Delete_Not|ReplaceAndWithOr|ReplaceOrWithAnd"
     r"|ReplaceTrueWithFalse|ReplaceFalseWithTrue|NumberReplacer)$"
 )
-# The fastest killers first, with -x: a killed mutant costs the tests up to the first failure,
-# a survivor the whole list (about 75 s on the loaded 2-core machine). The closed-loop bench
+# The fastest killers first, with -x (after the files that import the mutated module): a killed
+# mutant costs the tests up to the first failure, a survivor the whole list. The closed-loop bench
 # tests are not run (they killed none of the survivors of the hand-run campaign); the README
 # chart and law-table checks do not count.
 TESTS = [
