@@ -18,13 +18,13 @@ never touched):
   one guard condition dropped from a row.
 
 Each mutant runs the behaviour tests listed in ``TESTS`` (below; ``-x``; the files that import
-the mutated module first, then the others; ``test_controller_scenarios.py`` runs every scenario file of ``examples/scenarios``; the
-stateful test in its dev profile), not the README-chart or law-table checks, which do not
-count, nor the closed-loop bench tests. A mutant is *killed* when a test fails, *survived*
-when all pass, *incompetent* when the mutated code cannot even be imported or the run times out
-(counted apart, as cosmic-ray does). Survivors listed in ``EQUIVALENT`` (below, with the
-reason) are equivalent: no behaviour can tell them apart. The figure: killed / (killed +
-survived - equivalent).
+the mutated module first, then the others; ``test_controller_scenarios.py`` runs every scenario
+file of ``examples/scenarios``; the stateful test in its dev profile), not the README-chart or
+law-table checks, which do not count, nor the closed-loop bench tests. A mutant is *killed* when
+a test fails, *survived* when all pass, *incompetent* when the mutated code cannot even be
+imported or the run times out (counted apart, as cosmic-ray does). Survivors listed in
+``EQUIVALENT`` (below, with the reason) are equivalent: no behaviour can tell them apart. The
+figure: killed / (killed + survived - equivalent).
 """
 
 from __future__ import annotations
@@ -545,6 +545,15 @@ def main(argv: list[str] | None = None) -> int:
         " the same arguments, and run only the rest",
     )
     ap.add_argument(
+        "--killed-from",
+        type=Path,
+        metavar="FILE",
+        help="take the killed mutants of a --json report (even a partial one) at the same"
+        " controller sources as killed, and run every other mutant: a mutant the tests killed"
+        " stays killed when tests are only added, so survivors and the mutants not yet run meet"
+        " the new tests",
+    )
+    ap.add_argument(
         "--rerun",
         type=Path,
         metavar="FILE",
@@ -632,6 +641,14 @@ def main(argv: list[str] | None = None) -> int:
     rng.shuffle(jobs)
     done: dict[tuple[str, int, str, str], tuple[str, float]] = {}
     ambiguous: set[tuple[str, int, str, str]] = set()
+    killed_before: dict[tuple[str, str, int, str], float] = {}
+    if args.killed_from is not None:
+        for o in json.loads(args.killed_from.read_text(encoding="utf-8"))["mutants"]:
+            if o["outcome"] == "killed":
+                killed_before[(o["module"], o["operator"], o["occurrence"], o["text"])] = o[
+                    "seconds"
+                ]
+        print(f"{len(killed_before)} mutants killed before, in {args.killed_from}")
     if args.resume is not None:
         pat = re.compile(r"^\[\d+/\d+\] (\w+) +([\d.]+) s (\S+?):(\d+) (\S+) (.*)$")
         for row in args.resume.read_text(encoding="utf-8").splitlines():
@@ -661,7 +678,10 @@ def main(argv: list[str] | None = None) -> int:
         m, source = job
         t0 = time.perf_counter()
         key = (m.module, m.line, m.operator, m.text)
-        if key in done:
+        exact = (m.module, m.operator, m.occurrence, m.text)
+        if exact in killed_before:
+            m.outcome, m.seconds = "killed", killed_before[exact]
+        elif key in done:
             m.outcome, m.seconds = done[key]
             m.outcome = "survived" if m.outcome == "equivalent" else m.outcome
         else:
