@@ -35,6 +35,11 @@ P_ENTRY = 2.0 * C.p_pumping_off_pa - C.p_max_pa  # regeneration's entry pressure
 Z0 = C.decel_demand_mps2(BRAKING.brake_pedal) / G_MPS2  # braking intensity of BRAKING
 
 
+def _cal(**fields: Any) -> CompiledCalibration:
+    """The baseline with some compiled fields set."""
+    return replace(C, **fields)
+
+
 def _down(x: float) -> float:
     return math.nextafter(x, -math.inf)
 
@@ -73,9 +78,9 @@ def _at(guard: Guard, f: SensorFrame, cals: tuple[Any, ...]) -> tuple[bool, ...]
     return tuple(guard(f, c, t) for c in cals)
 
 
-def _around(field: str, value: float) -> tuple[Any, Any, Any]:
+def _around(field: str, value: float) -> tuple[Any, ...]:
     """Three calibrations with ``field`` one step below, at and one step above ``value``."""
-    return tuple(replace(C, **{field: v}) for v in (_down(value), value, _up(value)))
+    return tuple(_cal(**{field: v}) for v in (_down(value), value, _up(value)))
 
 
 def _frames(base: SensorFrame, field: str, edge: float) -> tuple[SensorFrame, ...]:
@@ -251,7 +256,7 @@ def test_band_edges(guard: Guard, field: str, sign: float, at_is_true: bool) -> 
     h = C.z_half_hyst
     assert h > 0.0
     edges = _solve(lambda x: x + sign * h, Z0, Z0 - sign * h)
-    cals = tuple(replace(C, **{field: x}) for x in edges)  # z above, on, below the band edge
+    cals = tuple(_cal(**{field: x}) for x in edges)  # z above, on, below the band edge
     if at_is_true:
         assert _at(guard, BRAKING, cals) == (True, True, False)
     else:
@@ -265,10 +270,10 @@ def test_inside_a_band_neither_up_nor_down(field: str) -> None:
     h = C.z_half_hyst
     t = Timers()
     for offset in (-0.9 * h, -0.5 * h, 0.0, 0.5 * h, 0.9 * h):
-        c = replace(C, **{field: Z0 - offset})  # z = threshold + offset
+        c = _cal(**{field: Z0 - offset})  # z = threshold + offset
         assert not above(BRAKING, c, t) and not below(BRAKING, c, t), offset
-    assert above(BRAKING, replace(C, **{field: Z0 - 1.1 * h}), t)
-    assert below(BRAKING, replace(C, **{field: Z0 + 1.1 * h}), t)
+    assert above(BRAKING, _cal(**{field: Z0 - 1.1 * h}), t)
+    assert below(BRAKING, _cal(**{field: Z0 + 1.1 * h}), t)
 
 
 def test_high_tier_wanted_at_z2() -> None:

@@ -11,6 +11,7 @@ it alone is false, the others shown to hold: the row must not fire there.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
 import pytest
 from test_output_guards import FRAME
@@ -33,8 +34,8 @@ def _v(w_radps: float) -> float:
 
 W_COUPLED = 1.5 * C.idle_radps  # the engine may run coupled at this gearbox input speed
 W_CRAWL = 0.5 * C.idle_radps  # it may not (without lugging demand)
-ENGINE_OFF = {"engine_running": False, "engine_speed_radps": 0.0}
-ENGINE_IDLE = {"engine_running": True, "engine_speed_radps": C.idle_radps}
+ENGINE_OFF: dict[str, Any] = {"engine_running": False, "engine_speed_radps": 0.0}
+ENGINE_IDLE: dict[str, Any] = {"engine_running": True, "engine_speed_radps": C.idle_radps}
 HALF_BRAKE = 0.5 * (C.brake_off + C.brake_on)  # neither released nor pressed
 P_LOW = C.p_crank_pa + 5e5  # enough to crank, not for a launch
 P_HIGH = C.p_launch_pa + 1e6

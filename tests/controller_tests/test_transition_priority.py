@@ -12,6 +12,7 @@ scenario files' ``transitions`` expectations see.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
 import pytest
 from test_output_guards import FRAME
@@ -56,7 +57,7 @@ def _both_hold(mode: Mode, f: SensorFrame, c: CompiledCalibration, a: str, b: st
 # braking at a crawl in a C1-open tier: the gearbox input below the relock speed, moving
 CRAWL_W = 0.5 * C.c1_relock_radps
 HARD = pedal_for_z(C, C.z2 + 2.0 * C.z_half_hyst + 0.01)  # above the z2 band
-ENGINE_OFF = {"engine_running": False, "engine_speed_radps": 0.0}
+ENGINE_OFF: dict[str, Any] = {"engine_running": False, "engine_speed_radps": 0.0}
 
 CASES = [
     (
