@@ -158,14 +158,42 @@ def test_a_lock_restarts_the_timeout_and_the_retries() -> None:
 
 def test_a_mode_change_restarts_the_lock_timeout_and_ends_a_backoff() -> None:
     L, B = C.lock_timeout_ticks, C.clutch_backoff_ticks
-    i = 2
-    s = _Seq()
-    _timeline(s, i, L - 1)
-    s.seq.on_mode_change()
-    assert _timeline(s, i, L) == [(1.0, S.ENGAGING, True)] * L
-    _timeline(s, i, 1 + B // 2)  # timed out, half-way through the back-off
-    s.seq.on_mode_change()
-    assert s.tick(_only(i)).cmd[i] == 1.0  # synchronised and applied at once
+    for i in range(3):
+        s = _Seq()
+        _timeline(s, i, L - 1)
+        s.seq.on_mode_change()
+        # a full lock timeout from the mode change, to the tick
+        assert _timeline(s, i, L) == [(1.0, S.ENGAGING, True)] * L, i
+        assert _timeline(s, i, 1) == [(0.0, S.CLUTCH_RETRY, False)], i
+        _timeline(s, i, B // 2)  # half-way through the back-off
+        s.seq.on_mode_change()
+        assert s.tick(_only(i)).cmd[i] == 1.0, i  # synchronised and applied at once
+
+
+def test_a_mode_change_restarts_the_release_timeout() -> None:
+    for j in range(3):
+        i = (j + 1) % 3
+        s = _Seq()
+        for _ in range(C.release_timeout_ticks // 2):
+            assert s.tick(_only(i), **{PRESSURE[j]: 2.0e6}).releasing
+        s.seq.on_mode_change()
+        n = 0
+        while not s.tick(_only(i), **{PRESSURE[j]: 2.0e6}).cmd[i]:
+            n += 1
+            assert n < 10 * C.release_timeout_ticks
+        assert n == C.release_timeout_ticks - 1, j
+
+
+def test_c0_synchronised_and_applied_in_an_overall_ratio_below_one() -> None:
+    # gear ratios down to 0.3 and a final drive of 1 are valid: an overall ratio of 0.5
+    c = replace(C, gear_ratios=(0.5,) * len(C.gear_ratios), final_drive=1.0)
+    f = REST
+    d = Derived()
+    d.update(f, c)
+    assert d.ratio == 0.5
+    seq = ClutchSequencer()
+    seq.step(c, f, d, _only(0), FaultMonitor(c), FaultPolicy(c))
+    assert seq.cmd[0] == 1.0 and seq.phase is S.ENGAGING
 
 
 def test_release_from_key_on_counted_to_the_tick() -> None:
