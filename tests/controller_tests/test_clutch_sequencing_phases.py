@@ -295,3 +295,21 @@ def test_sequenced_only_with_nothing_releasing_syncing_or_backing_off() -> None:
     for i in range(3):
         seq = _Seq().tick(_only(i), **{SLIP_FIELD[i]: 3.0 * TOL})
         assert not seq.sequenced and seq.syncing[i]
+
+
+def test_a_one_tick_backoff_still_releases_on_the_timeout_tick() -> None:
+    # the shortest back-off the calibration gives (clutch_retry_backoff_s down to one tick)
+    c = replace(C, clutch_backoff_ticks=1)
+    L = c.lock_timeout_ticks
+    seq, faults, policy = ClutchSequencer(), FaultMonitor(c), FaultPolicy(c)
+    out = []
+    for _ in range(L + 3):
+        d = Derived()
+        d.update(REST, c)
+        seq.step(c, REST, d, _only(2), faults, policy)
+        seq.prev = list(seq.cmd)
+        out.append((seq.cmd[2], seq.phase))
+    assert out[L - 1] == (1.0, S.ENGAGING)
+    # the timeout tick and the one back-off tick released, then applied afresh
+    assert out[L : L + 2] == [(0.0, S.CLUTCH_RETRY)] * 2
+    assert out[L + 2] == (1.0, S.ENGAGING)
