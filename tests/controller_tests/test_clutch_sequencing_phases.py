@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
 from test_output_guards import FRAME
 
@@ -56,7 +57,7 @@ class _Seq:
     def tick(
         self,
         targets: tuple[Clutch, Clutch, Clutch],
-        substituted: tuple[int, ...] = (),
+        substituted: Any = (),  # channel indices (Any: the frame's keywords pass beside it)
         **frame: object,
     ) -> ClutchSequencer:
         f = replace(REST, **frame)  # type: ignore[arg-type]

@@ -159,7 +159,7 @@ def test_c0_by_the_pm_closed_form_with_the_drag_towards_the_target() -> None:
         expected = _c0_expected(d, wc, 0.0)
         assert -1.0 < expected < 1.0
         assert _close(o.x_sync, expected), wc
-        assert (o.x_sync > 0.0) == (wc < w_gbin)
+        assert o.x_sync is not None and (o.x_sync > 0.0) == (wc < w_gbin)
 
 
 def test_c0_by_the_pm_feed_forward_sign_at_and_beside_the_target() -> None:
