@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import importlib.util
 import json
 import math
 import os
@@ -102,9 +103,7 @@ TESTS = [
 ]
 TEST_COMMAND = f"{sys.executable} -m pytest -x -q -p no:cacheprovider " + " ".join(TESTS)
 # the stateful test in its quicker profile (30 examples x 30 steps, derandomized)
-TEST_ENV = {"HHB_HYPOTHESIS_PROFILE": "hhb-controller-dev", "PYTHONDONTWRITEBYTECODE": "1"}
-# (no bytecode cache: a .pyc is keyed by the source's mtime in whole seconds and its size, so two
-# mutants of the same size applied within a second could otherwise run the first one's code)
+TEST_ENV = {"HHB_HYPOTHESIS_PROFILE": "hhb-controller-dev"}
 # (module, operator, enclosing definition, the mutated line's text stripped) -> why no behaviour
 # can tell the mutant apart
 EQUIVALENT: dict[tuple[str, str, str, str], str] = {
@@ -476,6 +475,14 @@ def _run_tests(work: Path, timeout_s: float, module: str | None = None) -> str:
 _APPLY = threading.Lock()
 
 
+def _drop_bytecode(source: Path) -> None:
+    """Delete the cached bytecode of a source file: a .pyc is keyed by the source's mtime in
+    whole seconds and its size, so a mutant of the same size written within a second of the
+    last one could otherwise run the last one's code (every other file's cache is kept: it
+    never changes, and compiling and assertion-rewriting every file anew per mutant is slow)."""
+    Path(importlib.util.cache_from_source(str(source))).unlink(missing_ok=True)
+
+
 def run_cosmic_ray_mutant(work: Path, m: Mutant, timeout_s: float) -> str:
     """Apply one cosmic-ray mutation on disk in the scratch copy, run the tests, restore."""
     import cosmic_ray.plugins
@@ -490,9 +497,11 @@ def run_cosmic_ray_mutant(work: Path, m: Mutant, timeout_s: float) -> str:
             )
         if mutated is None:
             return "incompetent"
+        _drop_bytecode(path)
         return _run_tests(work, timeout_s, m.module)
     finally:
         path.write_bytes(original)
+        _drop_bytecode(path)
 
 
 def run_table_mutant(work: Path, source: str, timeout_s: float) -> str:
@@ -500,9 +509,11 @@ def run_table_mutant(work: Path, source: str, timeout_s: float) -> str:
     original = path.read_bytes()
     try:
         path.write_text(source, encoding="utf-8")
+        _drop_bytecode(path)
         return _run_tests(work, timeout_s, TABLE)
     finally:
         path.write_bytes(original)
+        _drop_bytecode(path)
 
 
 def main(argv: list[str] | None = None) -> int:
