@@ -94,6 +94,38 @@ TESTS = [
     "tests/controller_tests/test_fault_reaction.py",
     "tests/controller_tests/test_no_false_faults_rules.py",
     "tests/controller_tests/test_shift_unloading.py",
+    "tests/controller_tests/test_braking_entry_conditions.py",
+    "tests/controller_tests/test_braking_guard_edges.py",
+    "tests/controller_tests/test_c1_reconnect_rule.py",
+    "tests/controller_tests/test_clutch_sequencing_phases.py",
+    "tests/controller_tests/test_command_constructor.py",
+    "tests/controller_tests/test_controller_runs_the_synchronisers.py",
+    "tests/controller_tests/test_drive_guard_edges.py",
+    "tests/controller_tests/test_drive_row_conditions.py",
+    "tests/controller_tests/test_engine_drive_law.py",
+    "tests/controller_tests/test_engine_start_attempts.py",
+    "tests/controller_tests/test_fault_gear_signal.py",
+    "tests/controller_tests/test_fault_policy_latching.py",
+    "tests/controller_tests/test_fault_rates_and_limits.py",
+    "tests/controller_tests/test_fault_sanitised_frame.py",
+    "tests/controller_tests/test_frozen_detector_conditions.py",
+    "tests/controller_tests/test_hill_hold_drive_estimate.py",
+    "tests/controller_tests/test_hill_hold_hop_and_rollback.py",
+    "tests/controller_tests/test_hill_hold_in_the_controller.py",
+    "tests/controller_tests/test_hold_and_start_laws.py",
+    "tests/controller_tests/test_hybrid_drive_law.py",
+    "tests/controller_tests/test_key_cycle_start_attempts.py",
+    "tests/controller_tests/test_launch_capacity.py",
+    "tests/controller_tests/test_launch_clutch_pedal_band.py",
+    "tests/controller_tests/test_output_guard_small_commands.py",
+    "tests/controller_tests/test_regen_law_limits.py",
+    "tests/controller_tests/test_reset_clears_pm_displacement.py",
+    "tests/controller_tests/test_shift_gate_without_lag.py",
+    "tests/controller_tests/test_standstill_dwell.py",
+    "tests/controller_tests/test_standstill_engine_decisions.py",
+    "tests/controller_tests/test_synchroniser_laws.py",
+    "tests/controller_tests/test_tier_change_conditions.py",
+    "tests/controller_tests/test_transition_priority.py",
     "tests/controller_tests/test_controller_edges.py",
     "tests/controller_tests/test_controller_scenarios.py",
     "tests/controller_tests/test_controller_units.py",
@@ -231,6 +263,425 @@ EQUIVALENT: dict[tuple[str, str, str, str], str] = {
         "hydraulic_restart needs the engine stopped, engine_launch needs it running: they never "
         "hold together, so their order cannot matter"
     ),
+    # controller/faults.py and controller/fault_policy.py (issue 16)
+    **{
+        (
+            "controller/faults.py",
+            op,
+            "step",
+            "if type(gear) is not int or not 0 <= gear <= c.n_gears:  # the usual tick skips this",
+        ): (
+            "the gear's fast path made stricter (neutral or top gear no longer in it): such an "
+            "int gear goes through _sanitise_gear, which returns it unchanged with missing, "
+            "out_of_range and changed all False, exactly what the fast path gives"
+        )
+        for op in (
+            "core/NumberReplacer",  # 0 <= gear to 1 <= gear (the -1 move is killed)
+            "core/ReplaceComparisonOperator_LtE_Lt",  # either bound made strict
+        )
+    },
+    (
+        "controller/fault_policy.py",
+        "core/NumberReplacer",
+        "__init__",
+        "self._quiet = {f: 0 for f in _SENSOR_BITS}  # ticks each active fault's condition absent",
+    ): (
+        "the initial quiet counts (moved to 1 or -1): a count is read only for a healable bit that "
+        "is active and not latched, a healable bit becomes active only through a new confirmation "
+        "in step, and that sets its count to 0 first"
+    ),
+    # note: line 114 (the pending branch of the healing loop) has the same text; its two
+    # NumberReplacer mutants are killed (test_fault_reaction, test_fault_policy_latching), so the
+    # key only ever marks line 104's
+    ("controller/fault_policy.py", "core/NumberReplacer", "step", "self._quiet[f] = 0"): (
+        "the quiet count set at a new confirmation (line 104, moved to 1 or -1): the monitor's "
+        "confirmed bits are always pending too (FaultMonitor sets both together), so in the same "
+        "tick the healing loop finds the bit pending and sets the count to 0 again before it is "
+        "read; the supervisor is the only caller and always passes the monitor's two masks"
+    ),
+    ("controller/fault_policy.py", "core/NumberReplacer", "__init__", "self._inhibit_ticks = 0"): (
+        "the initial inhibition count moved to -1 (the +1 move is killed): the count is only read "
+        "as > 0 (hydraulics_inhibited, the decrement's test), where -1 and 0 agree, and "
+        "clutch_timeout overwrites it with degrade_ticks before it can be positive"
+    ),
+    **{
+        ("controller/fault_policy.py", op, "step", "if self._inhibit_ticks > 0:"): (
+            "the decrement's test moved to >= 0 / > -1: the count goes on down past 0 (-1, -2, "
+            "...; Python ints do not wrap), but it is only ever read as > 0, where every "
+            "non-positive value agrees, and clutch_timeout overwrites it with degrade_ticks"
+        )
+        for op in ("core/NumberReplacer", "core/ReplaceComparisonOperator_Gt_GtE")
+    },
+    **{
+        ("controller/faults.py", "core/NumberReplacer", "__init__", line): (
+            "_FrozenWindow's initial start / witness range (moved to +-1): sample() reads them "
+            "only once n > 0, and the sample that makes n > 0 (n == 0) sets start, lo and hi "
+            "first; stop() reads start only while held, and held is set only after samples"
+        )
+        for line in (
+            "self.start = 0.0  # the channel's value at the window's start",
+            "self.lo = 0.0  # witness range over the window",
+            "self.hi = 0.0",
+        )
+    },
+    (
+        "controller/faults.py",
+        "core/ReplaceComparisonOperator_Lt_LtE",
+        "sample",
+        "if witness < self.lo:",
+    ): (
+        "the witness range's low end updated also on equality: it is then set to the value it "
+        "already has (and an equal witness is not above hi either, so the elif is not missed)"
+    ),
+    (
+        "controller/faults.py",
+        "core/ReplaceComparisonOperator_Gt_GtE",
+        "sample",
+        "elif witness > self.hi:",
+    ): ("the witness range's high end updated also on equality: set to the value it already has"),
+    (
+        "controller/faults.py",
+        "core/NumberReplacer",
+        "_check_frozen",
+        "fp.sample(pa, c.frozen_tol_pa, 0.0)",
+    ): (
+        "the pressure window's witness (moved to +-1): the pressure check needs no witness range, "
+        "only fv's lo and hi are ever read (fv.hi - fv.lo), fp's are written and never read"
+    ),
+    (
+        "controller/faults.py",
+        "core/ReplaceComparisonOperator_GtE_Gt",
+        "_check_limits",
+        "overspeed = (wpm if wpm >= 0.0 else -wpm) > c.pm_overspeed_radps",
+    ): (
+        "the magnitude's sign test made strict: only wpm == 0.0 changes branch, where -wpm is "
+        "-0.0 instead of 0.0, and neither is above any over-speed limit (500 rpm and up)"
+    ),
+    (
+        "controller/faults.py",
+        "core/ReplaceComparisonOperator_Lt_LtE",
+        "_sanitise_channels",
+        "values[i] = nlo if x < nlo else nhi",
+    ): (
+        "the clamp's choice of bound with x <= nlo: a value reaches this line only when it failed "
+        "nlo <= x <= nhi and is finite, so it is either below nlo or above nhi, never equal to nlo"
+    ),
+    **{
+        ("controller/faults.py", "core/NumberReplacer", "__init__", line): (
+            "FaultMonitor's initial masks (moved to +-1): step() sets pending and confirmed to 0 "
+            "first thing, and the supervisor reads them only after step()"
+        )
+        for line in ("self.confirmed = 0", "self.pending = 0")
+    },
+    ("controller/faults.py", "core/NumberReplacer", "__init__", "self._last_gear_window = 0"): (
+        "the window's gear before the first step (moved to +-1): on the first step there is no "
+        "previous speed (prev is None), so the speed check's conjunction fails before the gear "
+        "comparison, and the step then sets it to this tick's gear"
+    ),
+    # Not listed, on purpose: controller/faults.py _nominal_check line 73 (NumberReplacer 122-125,
+    # the all-nominal fast path made stricter). Today they are killed only through the strict
+    # xfail of test_fault_gear_signal (a whole float gear is passed on as a float on the fast path,
+    # and as an int on the slow one). Once that bug is fixed they become equivalent: the slow path
+    # gives the same values and flags for an all-nominal frame.
+    # controller/guards.py, the table and controller/supervisor.py (issue 16)
+    ("controller/guards.py", "core/NumberReplacer", "_hybrid_engine_nm", "return 0.0"): (
+        "the engine share in neutral (or an out-of-range gear) moved from 0 to -1 N m: its "
+        "only readers compare it with limits that are never negative (te <= / > 1.1 x "
+        "hybrid_max_engine_torque_nm >= 0, beta x te <= / > the P/M's ring torque >= 0), so "
+        "-1 and 0 fall on the same side of every one (the +1 move is killed by "
+        "test_drive_guard_edges with the lowest engine torque limit)"
+    ),
+    (
+        "controller/supervisor.py",
+        "core/ReplaceOrWithAnd",
+        "_fire",
+        "if not ok or self._fired != trigger:  # guards are pure: cannot happen",
+    ): (
+        "a defensive check that never fires: the machine re-evaluates, for the same state, "
+        "the same pure guards on the same frame, calibration and timers that the supervisor's "
+        "loop has just found all true, so ok is True and the after-hook has reported this "
+        "trigger; with 'and' it would raise only in that impossible case too"
+    ),
+    **{
+        ("controller/supervisor.py", op, "_fire", line): (
+            "the key-off reset of a Timers field moved: step() reassigns it from the fault "
+            "policy (reset just before, so 0 / False) later in the same tick, before the "
+            "diagnostics and before anything reads it (this tick's mode functions got the "
+            "'inhibited' read before the machine), and again at the start of every tick"
+        )
+        for op, line in (
+            ("core/NumberReplacer", "t.active_faults = 0"),
+            ("core/ReplaceFalseWithTrue", "t.hydraulics_inhibited = False"),
+        )
+    },
+    (TABLE, "table/SwapRows", "", "fault_to_limp_home <-> limp_home_recovered"): (
+        "the rows share no source state (fault_to_limp_home's sources exclude LIMP_HOME, the "
+        "only source of limp_home_recovered; they look shared only because M.LIMP_HOME is "
+        "named in the first's source expression): every state's row order is unchanged"
+    ),
+    (TABLE, "table/SwapRows", "", "brake_high_tier_c1_kept <-> brake_middle_tier"): (
+        "brake_high_tier_c1_kept needs c1_not_relockable, brake_middle_tier needs "
+        "c1_relockable, its negation on the same frame: they never hold together"
+    ),
+    (TABLE, "table/SwapRows", "", "hydraulic_drive_ends <-> hydraulic_drive_ends_at_crawl"): (
+        "hydraulic_drive_ends needs engine_can_fire and engine_can_run_coupled; "
+        "dynamic_start_out_of_reach (the other's) is 'not engine_can_run_coupled, or below "
+        "the stop speed and not engine_can_fire', false whenever both of those hold: they "
+        "never hold together"
+    ),
+    (
+        "controller/supervisor.py",
+        "core/ReplaceComparisonOperator_Gt_GtE",
+        "_hold",
+        "if hold > o.friction:",
+    ): (
+        "taking the larger of the hold and the law's friction: when they are equal either "
+        "branch leaves the same value"
+    ),
+    (
+        "controller/supervisor.py",
+        "core/ReplaceComparisonOperator_Gt_GtE",
+        "_drive_wheel_nm",
+        "carrier = c0_nm if carrier > c0_nm else carrier",
+    ): "the lesser of two torques: when they are equal either branch gives the same value",
+    (
+        "controller/supervisor.py",
+        "core/ReplaceComparisonOperator_LtE_Lt",
+        "_drive_wheel_nm",
+        "if last is None or d.ratio <= 0.0 or last.c0_capacity_cmd <= 0.0:",
+    ): (
+        "'d.ratio < 0.0' (occurrence 0): the ratio is never negative, and in neutral (0) the "
+        "estimate goes on to carrier x 0 x eta = +-0.0, which the hill hold compares as 0 "
+        "(the c0_capacity_cmd < 0.0 mutant of the same line, occurrence 1, is killed by "
+        "test_hill_hold_drive_estimate)"
+    ),
+    (
+        "controller/supervisor.py",
+        "core/NumberReplacer",
+        "_drive_wheel_nm",
+        "if last is None or d.ratio <= 0.0 or last.c0_capacity_cmd <= 0.0:",
+    ): (
+        "'d.ratio <= -1.0' (occurrence 17): as the < 0.0 move, neutral goes on to carrier x 0 "
+        "= +-0.0 (the other three moves of the line, 16, 18, 19, are killed by "
+        "test_hill_hold_drive_estimate)"
+    ),
+    # controller/control_laws.py and controller/launch.py (issue 16)
+    (
+        "controller/control_laws.py",
+        "core/ReplaceComparisonOperator_Lt_LtE",
+        "hybrid_drive",
+        "if w_target < c.idle_radps:",
+    ): (
+        "a clamp's boundary moved (< to <=): at w_target == idle both branches give idle (the "
+        "operating line starts at or above idle, a cross-field check, so only that value meets it)"
+    ),
+    (
+        "controller/control_laws.py",
+        "core/ReplaceComparisonOperator_Lt_LtE",
+        "hybrid_drive",
+        "o.throttle_sync = engine_governor(c, c.idle_radps if we < c.idle_radps else we, we)",
+    ): "a clamp's boundary moved (< to <=): at we == idle both branches give idle",
+    **{
+        ("controller/control_laws.py", "core/ReplaceComparisonOperator_Gt_GtE", where, line): (
+            "a clamp's boundary moved (> to >=): when the ring torque equals its limit both "
+            "branches give the limit"
+        )
+        for where, line in (
+            ("regen_c1_open", "if ring_nm > reaction:"),
+            ("regen_c1_open", "if ring_nm > kdp:"),
+            ("regen_c1_locked", "if ring_nm > kdp:"),
+        )
+    },
+    (
+        "controller/control_laws.py",
+        "core/ReplaceComparisonOperator_Lt_LtE",
+        "regen_c1_locked",
+        "if ring_nm < 0.0:",
+    ): (
+        "a clamp's boundary moved (< to <=): at ring_nm == 0.0 both branches give 0.0 (a "
+        "difference of floats is never -0.0 unless both are, and -0.0 == 0.0 gives the same x)"
+    ),
+    (
+        "controller/launch.py",
+        "core/NumberReplacer",
+        "c0_launch",
+        "if prev > 0.0 and f.engine_running and we < 1.1 * c.stall_radps:",
+    ): (
+        "prev > 0.0 moved to prev > -1.0 (the other moves on this line, of 1.1 and to "
+        "prev > 1.0, are killed by test_launch_capacity / test_launch_clutch): prev is last "
+        "tick's C0 command as the output guards left it, never below 0.0, and at prev == 0.0 "
+        "both branches return 0.0"
+    ),
+    (
+        "controller/launch.py",
+        "core/ReplaceComparisonOperator_Gt_GtE",
+        "c0_launch",
+        "if prev > 0.0 and f.engine_running and we < 1.1 * c.stall_radps:",
+    ): "at prev == 0.0 both branches return 0.0 (prev itself)",
+    (
+        "controller/launch.py",
+        "core/NumberReplacer",
+        "c0_launch",
+        "engine_nm = 0.9 * wot * (0.0 if lug < 0.0 else (1.0 if lug > 1.0 else lug))",
+    ): (
+        "the two moves that only change the engine's torque limit below the stall speed "
+        "(lug < 0): '-1.0 if lug < 0.0' and 'lug < -1.0' make that limit negative instead of "
+        "0, and the capacity's lower clamp turns any min(demand, limit) <= 0 into 0.02 either "
+        "way (the same throttle follows); the other eight moves on this line are killed by "
+        "test_launch_capacity (this key covers every NumberReplacer of the line: recheck if one "
+        "of those ever survives)"
+    ),
+    (
+        "controller/launch.py",
+        "core/ReplaceComparisonOperator_Gt_GtE",
+        "c0_launch",
+        "engine_nm = 0.9 * wot * (0.0 if lug < 0.0 else (1.0 if lug > 1.0 else lug))",
+    ): "a clamp's boundary moved (> to >=): at lug == 1.0 both branches give 1.0",
+    (
+        "controller/launch.py",
+        "core/ReplaceComparisonOperator_Lt_LtE",
+        "c0_launch",
+        "engine_nm = 0.9 * wot * (0.0 if lug < 0.0 else (1.0 if lug > 1.0 else lug))",
+    ): "a clamp's boundary moved (< to <=): at lug == 0.0 both branches give 0.0",
+    (
+        "controller/launch.py",
+        "core/ReplaceComparisonOperator_Lt_LtE",
+        "c0_launch",
+        "cap = clamp((demand_nm if demand_nm < engine_nm else engine_nm) / c.c0_capacity_nm, "
+        "0.02, 1.0)",
+    ): "the smaller of two torques: when they are equal either branch gives the same value",
+    ("controller/control_laws.py", "core/NumberReplacer", "__init__", "self.begin(0.0)"): (
+        "Outputs' initial friction: the supervisor, the only maker of an Outputs in the "
+        "controller, calls o.begin(d.brake_nm) at the start of every tick before anything "
+        "reads it"
+    ),
+    (
+        "controller/control_laws.py",
+        "core/ReplaceTrueWithFalse",
+        "laws_table",
+        'targets = [f"{a} ({b.name} engine off)" for a, b in zip(targets, off, strict=True)]',
+    ): (
+        "zip's strict check over two sequences of three clutches each (MODE_CLUTCHES[STANDSTILL] "
+        "and STANDSTILL_ENGINE_OFF): it never fires, strict or not the same pairs come out"
+    ),
+    # controller/output_guards.py and controller/hill_hold.py (issue 16)
+    **{
+        (
+            "controller/output_guards.py",
+            "core/ReplaceComparisonOperator_Gt_GtE",
+            "guard_outputs",
+            line,
+        ): (
+            "a P/M cut's > 0.0 made >= 0.0: the cut then also fires on a displacement that is "
+            "already zero and sets it to zero; only the sign bit of a zero command can change "
+            "(-0.0 to 0.0), and every reader of the displacement compares it or multiplies it "
+            "(x * w > 0, abs(x) >= frozen_min_x, the shift gate's first-order estimate), where "
+            "-0.0 and 0.0 agree; the p_min crawl rule already cuts any nonzero x at |w| < 1, "
+            "the overspeed rule needs |w| > the P/M's maximum speed, so x * w == 0 means x == 0"
+        )
+        for line in (
+            # the brake over propulsion: x > 0.0 -> x >= 0.0
+            "if d.brake_on and x > 0.0 and x_sync is None and mode in _PROPULSION:",
+            # no motoring at or below p_min: x * wpm > 0.0 -> >= 0.0
+            "if p <= c.p_min_pa and (x * wpm > 0.0 or (x != 0.0 and abs(wpm) < 1.0)):",
+            # no motoring above the P/M's maximum speed: x * wpm > 0.0 -> >= 0.0 (the key also
+            # covers the line's other > made >=, abs(wpm) >= max, which is killed at the limit)
+            "if abs(wpm) > c.pm_max_speed_radps and x * wpm > 0.0:",
+        )
+    },
+    (
+        "controller/hill_hold.py",
+        "core/NumberReplacer",
+        "__init__",
+        "self.ticks = 0  # ticks since the accelerator was pressed",
+    ): (
+        "the hold's tick counter's initial value moved to +-1: it is read (ticks += 1) only while "
+        "armed, and both places that arm the hold set it to 0 in the same tick"
+    ),
+    (
+        "controller/hill_hold.py",
+        "core/ReplaceComparisonOperator_Lt_LtE",
+        "step",
+        "needed = c.launch_hold_nm if c.launch_hold_nm < demand_wheel_nm else demand_wheel_nm",
+    ): "the lesser of two torques: when they are equal either branch gives the same value",
+    # controller/sequencer.py, synchronisers.py, starter.py and shifting.py (issue 16)
+    ("controller/shifting.py", "core/AddNot", "", "if TYPE_CHECKING:"): (
+        "the import it guards (Outputs, for annotations only; the module has "
+        "'from __future__ import annotations') is also importable at run time: no behaviour changes"
+    ),
+    (
+        "controller/synchronisers.py",
+        "core/ReplaceComparisonOperator_Lt_LtE",
+        "engine_governor",
+        "if w_target < c.idle_radps:",
+    ): ("a target below idle raised to idle: at w_target == idle both branches give idle"),
+    ("controller/synchronisers.py", "core/NumberReplacer", "reset", "self.wpm_prev = 0.0"): (
+        "the reset value of the last P/M speed is never read: pm_free (called only from step) "
+        "reads it only when pm_i_active, which reset clears and only a pm_free call sets, and "
+        "step overwrites wpm_prev at the end of every tick"
+    ),
+    (
+        "controller/synchronisers.py",
+        "core/NumberReplacer",
+        "step",
+        "x_sync = clamp(x_sync, -1.0, 1.0)",
+    ): (
+        "only the upper bound moved to 2.0 survives (NumberReplacer 26; 1.0 -> 0.0 and both moves "
+        "of -1.0 are killed by test_synchroniser_laws): pm_loaded is already clamped to <= 1 and "
+        "the sun-drag feed-forward subtracted from it is >= 0 (drag and breakaway >= 0 by the "
+        "calibration's bounds, kdp > 0 in this branch), so x_sync <= 1 before this clamp"
+    ),
+    **{
+        ("controller/sequencer.py", op, "reset", line): (
+            "ClutchSequencer.reset's step results: step sets syncing, releasing and sequenced "
+            "on every tick before any part reads them (the supervisor calls seq.step before the "
+            "synchronisers, the control laws, launch control and the output guards)"
+        )
+        for op, line in (
+            ("core/ReplaceFalseWithTrue", "self.syncing = [False, False, False]"),
+            ("core/ReplaceFalseWithTrue", "self.releasing = False"),
+            ("core/ReplaceTrueWithFalse", "self.sequenced = True"),
+        )
+    },
+    (
+        "controller/sequencer.py",
+        "core/NumberReplacer",
+        "on_mode_change",
+        "self.backoff = [0, 0, 0]",
+    ): (
+        "only the moves to -1 survive (the +1 moves are killed by test_clutch_sequencing_phases): "
+        "a back-off holds a clutch only while > 0, so -1 acts as 0, and the next lock timeout "
+        "overwrites it"
+    ),
+    (
+        "controller/sequencer.py",
+        "core/NumberReplacer",
+        "step",
+        "wc - d.w_gbin if d.ratio > 0.0 else 1.0e9,",
+    ): (
+        "only the moves of 1.0e9 by +-1 survive (the moves of 0.0 are killed by "
+        "test_clutch_sequencing_phases): C0's slip in neutral stays ~1e9 rad/s, beyond any "
+        "slip_tolerance_rpm the calibration allows (<= 500 rpm)"
+    ),
+    ("controller/sequencer.py", "core/ReplaceFalseWithTrue", "step", "backing_off = False"): (
+        "set in the releasing branch only, where sequenced = not releasing and ... is False "
+        "whatever backing_off is; nothing else reads it"
+    ),
+    **{
+        ("controller/sequencer.py", op, "interlock", line): (
+            "an engagement held back: at this point every capacity is >= 0 (the sequencer "
+            "writes 0.0 or 1.0, launch control 0.0, 1.0, its last guarded command or a value "
+            "clamped to [0.02, 1]), so c > 0.0, c >= 0.0 and c > -1.0 differ only at c == 0.0, "
+            "where the branch sets 0.0 to 0.0 (only the -1 move of NumberReplacer survives; "
+            "the +1 move is killed by test_clutch_sequencing_phases)"
+        )
+        for op in ("core/ReplaceComparisonOperator_Gt_GtE", "core/NumberReplacer")
+        for line in (
+            "if p0 == 0.0 and c0 > 0.0:",
+            "if p1 == 0.0 and c1 > 0.0:",
+            "if p2 == 0.0 and c2 > 0.0:",
+        )
+    },
 }
 
 
