@@ -14,6 +14,7 @@ import math
 from typing import Any
 
 import pytest
+from test_fault_ranges import NOMINAL  # the frame at rest, every channel nominal
 
 from controller.calibration import load_calibration
 from controller.compiled import CompiledCalibration
@@ -22,26 +23,6 @@ from controller.modes import Fault
 from controller.signals import SensorFrame
 
 CAL = CompiledCalibration.from_calibration(load_calibration("baseline"))
-NOMINAL = SensorFrame(
-    accel_pedal=0.0,
-    brake_pedal=0.0,
-    vehicle_speed_mps=0.0,
-    engine_speed_radps=0.0,
-    pm_speed_radps=0.0,
-    ring_speed_radps=0.0,
-    carrier_speed_radps=0.0,
-    accumulator_pressure_pa=20e6,
-    accumulator_gas_temperature_k=300.0,
-    c0_pressure_pa=0.0,
-    c1_pressure_pa=0.0,
-    c2_pressure_pa=0.0,
-    c0_locked=False,
-    c1_locked=False,
-    c2_locked=False,
-    engine_running=False,
-    gear=1,
-    key_on=True,
-)
 MISSING = int(Fault.SENSOR_MISSING)
 RANGE = int(Fault.SENSOR_OUT_OF_RANGE)
 GOOD_GEAR = 3
