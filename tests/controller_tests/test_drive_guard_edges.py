@@ -21,6 +21,7 @@ from dataclasses import replace
 from typing import Any
 
 import pytest
+from test_braking_guard_edges import _down, _solve, _up  # threshold helpers to the float step
 from test_output_guards import FRAME
 
 from controller import guards as g
@@ -52,33 +53,6 @@ HYDRAULIC = replace(
     c1_locked=True,
     c0_locked=True,
 )
-
-
-def _down(x: float) -> float:
-    return math.nextafter(x, -math.inf)
-
-
-def _up(x: float) -> float:
-    return math.nextafter(x, math.inf)
-
-
-def _solve(expr: Callable[[float], float], target: float, x0: float) -> tuple[float, ...]:
-    """Parameters (lo, at, hi) near x0 with expr(lo) < target == expr(at) < expr(hi), each the
-    nearest float to ``at`` doing so (expr increasing)."""
-    x = x0
-    for _ in range(64):
-        y = expr(x)
-        if y == target:
-            break
-        x = _up(x) if y < target else _down(x)
-    else:
-        raise AssertionError(f"no exact threshold for {target!r} near {x0!r}")
-    lo = hi = x
-    while expr(lo) >= target:
-        lo = _down(lo)
-    while expr(hi) <= target:
-        hi = _up(hi)
-    return lo, x, hi
 
 
 def _exact_engine_limit(
