@@ -1128,12 +1128,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"running {len(jobs)} of {generated} mutants ({len(done)} from {args.resume})")
     ran: list[Mutant] = []
     # one scratch copy per worker: a mutant is applied to its own copy's file and undone there
+    scratch = [work] + [work.with_name(f"{work.name}-w{i}") for i in range(1, max(1, args.workers))]
     copies: queue.Queue[Path] = queue.Queue()
-    copies.put(work)
-    for i in range(1, max(1, args.workers)):
-        clone = work.with_name(f"{work.name}-w{i}")
-        shutil.copytree(work, clone)
-        copies.put(clone)
+    for where in scratch:
+        if where is not work:
+            shutil.copytree(work, where)
+        copies.put(where)
     lock = threading.Lock()
 
     def run(job: tuple[Mutant, str | None]) -> None:
@@ -1200,10 +1200,8 @@ def main(argv: list[str] | None = None) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
     if not args.keep:
-        for i in range(max(1, args.workers)):
-            shutil.rmtree(
-                work if i == 0 else work.with_name(f"{work.name}-w{i}"), ignore_errors=True
-            )
+        for where in scratch:
+            shutil.rmtree(where, ignore_errors=True)
     return 0
 
 
