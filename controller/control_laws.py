@@ -23,8 +23,10 @@ pumps into the accumulator); torques in N m, ``o.friction`` at the wheels (>= 0)
 
 from __future__ import annotations
 
+import ast
 from collections.abc import Callable
 
+from controller._native import PACKAGE_ROOT
 from controller.compiled import CompiledCalibration
 from controller.derived import Derived
 from controller.modes import MODE_CLUTCHES, STANDSTILL_ENGINE_OFF, Clutch, Mode, SubState
@@ -113,7 +115,9 @@ class StandstillPolicy:
         self.stop_engine = False
         self.standby = False
 
-    on_mode_change = reset
+    def on_mode_change(self) -> None:
+        """A mode change starts the policy afresh (as :meth:`reset`)."""
+        self.reset()
 
     def decide(
         self,
@@ -488,6 +492,19 @@ CONTROL_LAWS: dict[Mode, ControlLaw] = {
 }
 
 
+def law_doc(law: ControlLaw) -> str:
+    """A law's docstring; for a law of the compiled build (:mod:`controller._native`, which
+    keeps no docstrings) the one in this module's source file."""
+    doc = law.__doc__
+    if doc:
+        return doc
+    tree = ast.parse((PACKAGE_ROOT / "control_laws.py").read_text(encoding="utf-8"))
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and node.name == law.__name__:
+            return ast.get_docstring(node) or ""
+    return ""
+
+
 def laws_table() -> str:
     """Markdown table of the control laws: mode, clutch targets (C0, C1, C2), the law."""
     lines = [
@@ -499,7 +516,7 @@ def laws_table() -> str:
         if mode is Mode.STANDSTILL:
             off = STANDSTILL_ENGINE_OFF
             targets = [f"{a} ({b.name} engine off)" for a, b in zip(targets, off, strict=True)]
-        doc = (law.__doc__ or "").strip().splitlines()[0]
+        doc = law_doc(law).strip().splitlines()[0]
         lines.append(f"| {mode.name} | {' | '.join(targets)} | `{law.__name__}` | {doc} |")
     return "\n".join(lines) + "\n"
 

@@ -206,7 +206,9 @@ class FaultMonitor:
         else:
             bad, unknown, missing, out_of_range = self._sanitise_channels(values)
             changed = True  # something was off nominal, so something was clamped or replaced
-        gear = f.gear
+        # read untyped: a replayed frame may carry any object here, and the compiled build
+        # (controller._native) would refuse a non-int at ``f.gear`` before the check below
+        gear: Any = getattr(f, "gear")  # noqa: B009
         if type(gear) is not int or not 0 <= gear <= c.n_gears:  # the usual tick skips this
             gear, gear_missing, gear_out_of_range, gear_changed = self._sanitise_gear(gear)
             missing = missing or gear_missing

@@ -131,10 +131,15 @@ class SupervisoryController:
     def _on_fired(self, trigger: str) -> None:
         self._fired = trigger
 
+    def _last_fired(self) -> str | None:
+        # read through a call: after ``self._fired = None`` a type checker (and mypyc, which
+        # compiles this module) narrows the attribute to None across the machine's callback
+        return self._fired
+
     def _fire(self, trigger: str, f: SensorFrame, source: Mode) -> Mode:
         self._fired = None
         ok = self._model.trigger(trigger, f, self.cal, self.timers)  # type: ignore[attr-defined]
-        if not ok or self._fired != trigger:  # guards are pure: cannot happen
+        if not ok or self._last_fired() != trigger:  # guards are pure: cannot happen
             raise RuntimeError(f"transition {trigger} from {source.name} did not fire")
         dest = Mode(self._model.state)
         t = self.timers

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from controller import cli, control_laws
-from controller.control_laws import CONTROL_LAWS, laws_table
+from controller.control_laws import CONTROL_LAWS, law_doc, laws_table
 from controller.modes import MODE_CLUTCHES, Mode
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -39,7 +39,7 @@ def test_every_mode_has_a_named_documented_law() -> None:
     assert set(CONTROL_LAWS) == set(Mode)
     for mode, law in CONTROL_LAWS.items():
         assert law.__name__ != "<lambda>", mode
-        assert (law.__doc__ or "").strip(), f"{law.__name__} has no docstring"
+        assert law_doc(law).strip(), f"{law.__name__} has no docstring"
 
 
 def test_table_rows_follow_the_law_table_and_the_clutch_table() -> None:
@@ -51,7 +51,7 @@ def test_table_rows_follow_the_law_table_and_the_clutch_table() -> None:
         targets = [t.name for t in MODE_CLUTCHES[mode]]
         assert [c.split(" ")[0] for c in cells[1:4]] == targets
         assert cells[4] == f"`{law.__name__}`"
-        assert cells[5] == law.__doc__.strip().splitlines()[0]  # type: ignore[union-attr]
+        assert cells[5] == law_doc(law).strip().splitlines()[0]
 
 
 def test_table_is_generated_from_the_law_table_not_a_copy(
