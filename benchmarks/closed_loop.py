@@ -114,10 +114,19 @@ def _timed_run(setup: object) -> tuple[object, dict[str, float]]:
             acc["plant.step + truth"] += pc() - t
             return r
 
-    class TimedController(orig_ctl):  # type: ignore[misc, valid-type]
+    class TimedController:
+        """The controller with its step timed; a wrapper, not a subclass (the compiled build
+        of controller._native allows no interpreted subclasses)."""
+
+        def __init__(self, *args):  # type: ignore[no-untyped-def]
+            self._ctl = orig_ctl(*args)
+
+        def __getattr__(self, name):  # type: ignore[no-untyped-def]
+            return getattr(self._ctl, name)
+
         def step(self, frame):  # type: ignore[no-untyped-def]
             t = pc()
-            r = super().step(frame)
+            r = self._ctl.step(frame)
             acc["controller.step"] += pc() - t
             return r
 

@@ -135,7 +135,9 @@ TESTS = [
 ]
 TEST_COMMAND = f"{sys.executable} -m pytest -x -q -p no:cacheprovider " + " ".join(TESTS)
 # the stateful test in its quicker profile (30 examples x 30 steps, derandomized)
-TEST_ENV = {"HHB_HYPOTHESIS_PROFILE": "hhb-controller-dev"}
+# HHB_NATIVE=0: the pure-Python controller, whatever is compiled (a mutant is a source edit; the
+# stale-build check of controller._native would also refuse the build, this says so outright)
+TEST_ENV = {"HHB_HYPOTHESIS_PROFILE": "hhb-controller-dev", "HHB_NATIVE": "0"}
 # (module, operator, enclosing definition, the mutated line's text stripped) -> why no behaviour
 # can tell the mutant apart
 EQUIVALENT: dict[tuple[str, str, str, str], str] = {
@@ -968,6 +970,7 @@ def run_table_mutant(work: Path, source: str, timeout_s: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    os.environ.update(TEST_ENV)  # what this process imports is the pure-Python controller too
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--modules", nargs="+", default=MODULES, help="modules for cosmic-ray")
     ap.add_argument("--no-table", action="store_true", help="skip the transition-table mutants")
