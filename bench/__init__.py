@@ -16,3 +16,7 @@ All of them may import ``controller``, ``plant`` and ``calibrations``. A sub-pac
 ``cli`` imports the closed loop and itself, never another sub-package; new jobs get a folder of
 their own under the same rule.
 """  # noqa: E501 (the table)
+
+from controller import _native
+
+_native.activate("bench", __path__)  # the tick loop and the driver, compiled (bench.native)

@@ -41,6 +41,7 @@ import numpy as np
 
 from bench.cycles import Resampled
 from bench.driver import Driver
+from bench.errors import ClosedLoopError
 from bench.runlog import Channel, Group, Kind, RunLog
 from controller.signals import CommandFrame, SensorFrame
 from plant.signals import Measurements, PlantInputs, positional_constructor
@@ -126,18 +127,6 @@ def unit_of(name: str) -> str:
         if name.endswith(suffix):
             return unit
     return "1"
-
-
-class ClosedLoopError(RuntimeError):
-    """The plant, the controller or the driver failed at a tick; says which tick and time."""
-
-    def __init__(self, tick: int, time_s: float, cause: BaseException) -> None:
-        self.tick = tick
-        self.time_s = time_s
-        self.cause = cause
-        super().__init__(
-            f"failed at tick {tick} (t = {time_s:.2f} s): {type(cause).__name__}: {cause}"
-        )
 
 
 class PlantLike(Protocol):

@@ -31,26 +31,30 @@ from pathlib import Path
 
 from controller import _native
 
-# The modules a tick runs through (controller.supervisor.step and everything it calls). Not
-# compiled: the pydantic calibration and scenario files (file boundary), the transitions
-# machine's model (the library sets attributes on it), the frozen signal records and enums
-# (the bench builds them with fast constructors), the CLI, coverage and diagram writers.
+# The modules a tick runs through (controller.supervisor.step and everything it calls, the
+# bench's loop and driver). Not compiled: the pydantic calibration and scenario files (file
+# boundary), the transitions machine's model (the library sets attributes on it), the frozen
+# signal records and enums (the bench builds them with fast constructors), the CLI, coverage and
+# diagram writers.
 MODULES: tuple[str, ...] = (
-    "compiled",
-    "control_laws",
-    "derived",
-    "fault_policy",
-    "faults",
-    "gears",
-    "guards",
-    "hill_hold",
-    "launch",
-    "output_guards",
-    "sequencer",
-    "shifting",
-    "starter",
-    "supervisor",
-    "synchronisers",
+    "controller/compiled",
+    "controller/control_laws",
+    "controller/derived",
+    "controller/fault_policy",
+    "controller/faults",
+    "controller/gears",
+    "controller/guards",
+    "controller/hill_hold",
+    "controller/launch",
+    "controller/output_guards",
+    "controller/sequencer",
+    "controller/shifting",
+    "controller/starter",
+    "controller/supervisor",
+    "controller/synchronisers",
+    # the bench's tick loop and its driver model (bench.closed_loop._run_ticks)
+    "bench/closed_loop",
+    "bench/driver",
 )
 
 _MYPY_INI = """\
@@ -82,16 +86,16 @@ def build(directory: Path | None = None, *, log: Path | None = None) -> Path:
     digests = _native.source_digests()
     with tempfile.TemporaryDirectory(prefix="hhb-native-") as tmp:
         work = Path(tmp)
-        pkg = work / "controller"
-        pkg.mkdir()
-        for name in digests:
-            shutil.copy2(_native.PACKAGE_ROOT / name, pkg / name)
-        if _native.source_digests(pkg) != digests:  # a source changed while being copied
+        for package in _native.PACKAGES:
+            (work / package).mkdir()
+        for rel in digests:
+            shutil.copy2(_native.REPO_ROOT / rel, work / rel)
+        if _native.source_digests(work) != digests:  # a source changed while being copied
             raise BuildError("controller sources changed during the build; run it again")
         version_xy = f"{sys.version_info[0]}.{sys.version_info[1]}"
         (work / "mypy.ini").write_text(_MYPY_INI.format(version=version_xy))
         cmd = [sys.executable, "-m", "mypyc", "--config-file", "mypy.ini"]
-        cmd += [f"controller/{m}.py" for m in MODULES]
+        cmd += [f"{m}.py" for m in MODULES]
         proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True, check=False)
         output = proc.stdout + proc.stderr
         if log is not None:
@@ -101,7 +105,7 @@ def build(directory: Path | None = None, *, log: Path | None = None) -> Path:
             raise BuildError(f"mypyc failed (exit {proc.returncode}):\n{tail}")
         libs = sorted(work.glob("*__mypyc*"))
         modules = {
-            m: sorted(pkg.glob(f"{m}.*.so")) + sorted(pkg.glob(f"{m}.*.pyd")) for m in MODULES
+            m: sorted(work.glob(f"{m}.*.so")) + sorted(work.glob(f"{m}.*.pyd")) for m in MODULES
         }
         missing = [m for m, found in modules.items() if len(found) != 1]
         if len(libs) != 1 or missing:
@@ -109,10 +113,11 @@ def build(directory: Path | None = None, *, log: Path | None = None) -> Path:
         directory.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=directory.name + ".new-", dir=directory.parent))
         (staging / "lib").mkdir(parents=True)
-        (staging / "pkg" / "controller").mkdir(parents=True)
         shutil.copy2(libs[0], staging / "lib" / libs[0].name)
-        for found in modules.values():
-            shutil.copy2(found[0], staging / "pkg" / "controller" / found[0].name)
+        for package in _native.PACKAGES:
+            (staging / "pkg" / package).mkdir(parents=True)
+        for m, found in modules.items():
+            shutil.copy2(found[0], staging / "pkg" / m.split("/")[0] / found[0].name)
         stamp = {
             "interpreter": _native.interpreter_tag(),
             "compiler": version,

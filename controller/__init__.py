@@ -13,7 +13,7 @@ The per-tick modules load compiled (mypyc) when a build of exactly these sources
 
 from controller import _native
 
-_native.activate(__path__)  # before any per-tick module is imported
+_native.activate("controller", __path__)  # before any per-tick module is imported
 
 from controller.calibration import Calibration, CalibrationError, load_calibration  # noqa: E402
 from controller.modes import BrakingTier, Fault, Mode, SubState  # noqa: E402

@@ -1,12 +1,15 @@
-"""The controller's compiled build (mypyc), used only when it was built from exactly these sources.
+"""The compiled build (mypyc) of the per-tick modules, used only for the sources it was built from.
 
-``bench.native`` compiles the controller's per-tick modules with mypyc into a directory beside
-the interpreter (``<sys.prefix>/hhb-native``, or ``$HHB_NATIVE_DIR``), with a stamp that records
-the SHA-256 of every ``controller/*.py`` it was built from, the interpreter and the compiler.
-At import, :func:`activate` compares the stamp with the sources on disk. All equal: the build's
-directory goes first on the package's ``__path__``, so ``import controller.faults`` loads the
-compiled module; anything differs (a source edited, another Python, another checkout): nothing
-changes and the pure-Python modules load, as they always do without a build. The compiled
+``bench.native`` compiles the controller's per-tick modules and the bench's tick loop with mypyc
+into a directory beside the interpreter (``<sys.prefix>/hhb-native``, or ``$HHB_NATIVE_DIR``),
+with a stamp that records the SHA-256 of every ``controller/*.py`` and ``bench/*.py`` it was
+built from (:data:`PACKAGES`), the interpreter and the compiler. At import, each package's
+``__init__`` calls :func:`activate`, which compares the stamp with the sources on disk. All
+equal: the build's directory goes first on the package's ``__path__``, so ``import
+controller.faults`` loads the compiled module; anything differs (a source edited, another
+Python, another checkout): nothing changes and the pure-Python modules load, as they always do
+without a build. The modules are compiled as one group (one shared library that calls across
+them directly), so the check is all or nothing over both packages. The compiled
 modules are the same code (no source is kept beside them), so the decisions and the floats are
 the same; ``tests/bench_tests/test_native_build.py`` compares a closed-loop run of both.
 
@@ -26,6 +29,9 @@ from pathlib import Path
 
 STAMP_NAME = "stamp.json"
 PACKAGE_ROOT = Path(__file__).resolve().parent
+REPO_ROOT = PACKAGE_ROOT.parent
+# the packages whose top-level modules the build may compile (all of their *.py are stamped)
+PACKAGES = ("controller", "bench")
 
 # What the last activate() found, for reports ("compiled (mypyc)" or why not).
 status = "pure Python (not checked)"
@@ -42,13 +48,18 @@ def interpreter_tag() -> str:
     return f"{sys.implementation.cache_tag}-{sys.platform}-{sys.maxsize.bit_length() + 1}bit"
 
 
-def source_digests(root: Path = PACKAGE_ROOT) -> dict[str, str]:
-    """SHA-256 of every ``*.py`` of the package, by file name, sorted."""
-    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(root.glob("*.py"))}
+def source_digests(root: Path = REPO_ROOT) -> dict[str, str]:
+    """SHA-256 of every top-level ``*.py`` of :data:`PACKAGES` under ``root``, by relative
+    path (``controller/faults.py``), sorted."""
+    return {
+        f"{package}/{p.name}": hashlib.sha256(p.read_bytes()).hexdigest()
+        for package in PACKAGES
+        for p in sorted((root / package).glob("*.py"))
+    }
 
 
-def check(directory: Path | None = None, root: Path = PACKAGE_ROOT) -> tuple[bool, str]:
-    """(usable, reason): whether the build in ``directory`` was made from the sources in
+def check(directory: Path | None = None, root: Path = REPO_ROOT) -> tuple[bool, str]:
+    """(usable, reason): whether the build in ``directory`` was made from the sources under
     ``root`` by this interpreter."""
     if os.environ.get("HHB_NATIVE", "1") == "0":
         return False, "pure Python (HHB_NATIVE=0)"
@@ -67,9 +78,9 @@ def check(directory: Path | None = None, root: Path = PACKAGE_ROOT) -> tuple[boo
     return True, f"compiled (mypyc {stamp.get('compiler', '?')}, {len(stamp['modules'])} modules)"
 
 
-def activate(package_path: list[str]) -> bool:
-    """Put the compiled build first on ``package_path`` (the package's ``__path__``) when
-    :func:`check` allows it; sets :data:`status`. Returns whether it did."""
+def activate(package: str, package_path: list[str]) -> bool:
+    """Put the compiled build of ``package`` first on ``package_path`` (the package's
+    ``__path__``) when :func:`check` allows it; sets :data:`status`. Returns whether it did."""
     global status
     ok, status = check()
     if not ok:
@@ -78,7 +89,7 @@ def activate(package_path: list[str]) -> bool:
     lib = str(directory / "lib")  # the group's shared library, imported by each module's shim
     if lib not in sys.path:
         sys.path.append(lib)
-    compiled = str(directory / "pkg" / "controller")
+    compiled = str(directory / "pkg" / package)
     if compiled not in package_path:
         package_path.insert(0, compiled)
     return True

@@ -1,5 +1,6 @@
-"""The compiled controller (mypyc, ``controller._native``) decides and logs what the pure-Python
-controller does, and is used only for the sources it was built from.
+"""The compiled build (mypyc, ``controller._native``: the controller's per-tick modules and the
+bench's tick loop) decides and logs what the pure Python does, and is used only for the sources
+it was built from.
 
 Issue 14, item 3: the speed work must not change a log. The same 120 s runs (the built-in CBD
 and, with ../shared, Manhattan; the hybrid, the conventional and the start-stop calibrations) are
@@ -96,25 +97,37 @@ def test_a_build_of_these_sources_is_used(tmp_path: Path, monkeypatch: pytest.Mo
     monkeypatch.delenv("HHB_NATIVE", raising=False)
     _fake_build(tmp_path / "n", _native.source_digests())
     assert _native.check(tmp_path / "n") == (True, "compiled (mypyc test, 1 modules)")
+    assert set(_native.source_digests()) >= {"controller/supervisor.py", "bench/closed_loop.py"}
 
 
 def test_a_build_of_other_sources_is_not_used(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.delenv("HHB_NATIVE", raising=False)
-    src = tmp_path / "controller"
-    shutil.copytree(_native.PACKAGE_ROOT, src, ignore=shutil.ignore_patterns("__pycache__"))
+    src = tmp_path / "src"
+    for package in _native.PACKAGES:
+        shutil.copytree(
+            _native.REPO_ROOT / package,
+            src / package,
+            ignore=shutil.ignore_patterns("__pycache__", "*.so"),
+        )
     _fake_build(tmp_path / "n", _native.source_digests(src))
     assert _native.check(tmp_path / "n", src)[0]
     # one byte of one source edited after the build: the build is stale
-    guards = src / "guards.py"
+    guards = src / "controller" / "guards.py"
     guards.write_text(guards.read_text() + "\n")
     ok, reason = _native.check(tmp_path / "n", src)
     assert not ok and "sources differ" in reason
     # a source added after the build: stale too
     guards.write_text(guards.read_text()[:-1])
     assert _native.check(tmp_path / "n", src)[0]
-    (src / "new_part.py").write_text("")
+    (src / "controller" / "new_part.py").write_text("")
+    assert not _native.check(tmp_path / "n", src)[0]
+    # the bench's modules count too (its tick loop is compiled in the same group)
+    (src / "controller" / "new_part.py").unlink()
+    assert _native.check(tmp_path / "n", src)[0]
+    driver = src / "bench" / "driver.py"
+    driver.write_text(driver.read_text().replace("def ", "def  ", 1))
     assert not _native.check(tmp_path / "n", src)[0]
 
 
