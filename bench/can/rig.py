@@ -11,9 +11,11 @@ Each controller period ``k`` (the bench's closed-loop order, :mod:`bench.closed_
    without command frames holds the previous inputs, as actuators hold their last command.
 
 What crosses the bus is only bytes, so the controller sees the DBC's quantisation of every
-sensor and the plant that of every command: against the bench's closed loop the commands agree
-within that quantisation as long as no decision flips on it. Unpaced (:func:`run_rig`) the rig
-is deterministic; ``hhb ecu --rig`` paces it on the wall clock.
+sensor and the plant that of every command: the rig is the bench's closed loop with the bus's
+quantisation applied in process (:class:`~bench.can.codec.BusController`), and how far that
+quantisation moves the commands is measured by :func:`bench.can.tube.command_tube` (from the
+values the plant side sent, :attr:`RigResult.sensor`). Unpaced (:func:`run_rig`) the rig is
+deterministic; ``hhb ecu --rig`` paces it on the wall clock.
 """
 
 from __future__ import annotations
@@ -72,6 +74,12 @@ class RigPlant:
             for c in self.codec.codings.values()
             if c.section == "diag"
         }
+        # what the plant side sent, before the DBC's quantisation (SI; flags as 0/1)
+        self.sensor: dict[str, np.ndarray] = {
+            c.field: np.full(self.n, math.nan)
+            for c in self.codec.codings.values()
+            if c.section == "sensor"
+        }
         self.missing_periods = 0
 
     def send_sensors(self, k: int) -> None:
@@ -80,6 +88,8 @@ class RigPlant:
         acc, brk = self.driver.step(k, m.vehicle_speed_mps)
         values: dict[str, Any] = {f: getattr(m, f) for f in MEASURED_SENSOR_FIELDS}
         values.update(accel_pedal=acc, brake_pedal=brk, key_on=True)
+        for name, arr in self.sensor.items():
+            arr[k] = values[name]
         for fid, data in self.codec.encode_values("sensor", values):
             self.bus.send(self.can.Message(arbitration_id=fid, data=data, is_extended_id=False))
 
@@ -118,6 +128,7 @@ class RigResult:
 
     commands: dict[str, np.ndarray]  # decoded from the command frames
     diag: dict[str, np.ndarray]  # mode, sub_state, braking_tier and the fault masks from the status
+    sensor: dict[str, np.ndarray]  # the values the plant side sent, before the quantisation
     n: int
     missing_periods: int
 
@@ -140,4 +151,4 @@ def run_rig(setup: Setup, channel: str = "hhb-rig", calibration: Any | None = No
     finally:
         plant_bus.shutdown()
         ecu_bus.shutdown()
-    return RigResult(side.commands, side.diag, side.n, side.missing_periods)
+    return RigResult(side.commands, side.diag, side.sensor, side.n, side.missing_periods)

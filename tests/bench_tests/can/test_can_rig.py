@@ -11,6 +11,7 @@ from bench import cycles as cyc
 from bench import simulate as sim
 from bench.can.codec import BusCodec, BusController
 from bench.can.rig import run_rig
+from bench.can.tube import Tube, command_tube
 
 DURATION_S = 60.0
 
@@ -30,7 +31,12 @@ def runs() -> dict:
         "baseline",
         wrap_controller=lambda c: BusController(c, codec),
     ).loop.log
-    return {"rig": run_rig(setup, channel="rig-test"), "native": native, "on_bus": on_bus}
+    return {
+        "rig": run_rig(setup, channel="rig-test"),
+        "native": native,
+        "on_bus": on_bus,
+        "calibration": setup.calibration,
+    }
 
 
 @pytest.mark.slow
@@ -44,28 +50,71 @@ def test_the_rig_is_the_closed_loop_on_the_bus_bit_for_bit(runs: dict) -> None:
 
 
 @pytest.mark.slow
-def test_the_rig_reproduces_the_native_modes_and_commands_within_the_quantisation(
+def test_the_rig_reproduces_the_native_modes_and_discrete_commands_tick_for_tick(
     runs: dict,
 ) -> None:
     rig, nat = runs["rig"], runs["native"]
     modes = nat.channels["diag.mode"].values
     assert len(np.flatnonzero(np.diff(modes))) >= 5  # the trip has mode changes to reproduce
-    np.testing.assert_array_equal(rig.diag["mode"], modes)  # tick for tick
+    np.testing.assert_array_equal(rig.diag["mode"], modes)
     np.testing.assert_array_equal(rig.diag["sub_state"], nat.channels["diag.sub_state"].values)
-    codec = BusCodec()
     for name, values in rig.commands.items():
-        c = codec.codings[f"command.{name}"]
-        ref = nat.channels[f"command.{name}"].values.astype(np.float64)
-        if c.kind != "float":
-            np.testing.assert_array_equal(values, ref, name)
-            continue
-        err = np.abs(values - ref)
-        # The bus's quantisation moves the plant a little (the feedback carries it on), and
-        # now and then a decision sits within a step of its threshold: on Manhattan at
-        # 58.81 s the engine spins up through 1.00096 rad/s, 0.99484 on the bus (0.125 rpm
-        # steps), below the drag estimate's breakaway switch at 1 rad/s, and the P/M
-        # displacement differs by 0.117 for that one tick. So: 95 % of the ticks within one
-        # DBC step of the native command (measured on Manhattan at e0a96cd: 96.9 % for the
-        # displacement, 99.3 % for the throttle, 99.9 % for the friction brake, 100 % for the
-        # clutches).
-        assert np.percentile(err, 95) <= c.lsb_si(), name
+        if BusCodec().codings[f"command.{name}"].kind != "float":
+            np.testing.assert_array_equal(values, nat.channels[f"command.{name}"].values, name)
+
+
+def _outside(tube: Tube, commands: dict, mask: np.ndarray | None = None) -> dict[str, list[str]]:
+    """Per command leaving the tube (on the ticks of ``mask``): its first five ticks."""
+    out = {}
+    for name, idx in tube.outside(commands).items():
+        ticks = [int(k) for k in idx if mask is None or mask[k]]
+        ref, tol, got = tube.reference[name], tube.tolerance[name], commands[name]
+        if ticks:
+            out[name] = [
+                f"{k * 0.01:.2f} s: |rig - ref| {abs(got[k] - ref[k]):.3g} > {tol[k]:.3g}"
+                for k in ticks[:5]
+            ] + [f"{len(ticks)} ticks"]
+    return out
+
+
+@pytest.mark.slow
+def test_the_rig_commands_are_the_controllers_within_the_dbc_quantisation(runs: dict) -> None:
+    """On the rig's own plant trajectory: every continuous command, every tick, within the tube
+    the DBC gives (bench.can.tube: half the command's step plus each sensor's half step carried
+    through the controller) around what the unquantised controller answers to the same frames.
+    Measured on Manhattan: 100 % of the ticks; the tube is half a step on half the ticks and 57.6
+    displacement steps at its widest (the C1 synchroniser's gain on the 0.25 rpm speeds)."""
+    rig = runs["rig"]
+    tube = command_tube(runs["calibration"], rig.sensor, sensor_steps=0.5)
+    assert all(n == 0 for n in tube.mode_ticks_moved.values()), tube.mode_ticks_moved
+    outside = _outside(tube, rig.commands)
+    assert not outside, outside
+
+
+@pytest.mark.slow
+def test_the_rig_reproduces_the_native_commands_where_the_trajectories_agree(runs: dict) -> None:
+    """Against the unquantised native closed loop: where the rig's plant sends frames within
+    half a DBC step of the native plant's (every continuous sensor), its commands are within
+    the tube around the native commands for sensors one step off (half a step of quantisation,
+    half of trajectory). The closed loop does not drift: the plants end the trip within half a
+    step. Measured on Manhattan: 5942 of 6001 ticks agree; the 59 that do not (27.44-28.06 s)
+    follow the one tick (27.43 s) where the accelerator, 0.999859 %, read 1.000 % on the bus, at
+    the threshold below which the driver's demand is zero (pedals.accel_off, 1 %): the throttle
+    dropped out a tick later than natively and the driver model answered the difference."""
+    rig, nat = runs["rig"], runs["native"]
+    codec = BusCodec()
+    native_sensor = {
+        c.field: nat.channels[c.qname].values
+        for c in codec.codings.values()
+        if c.section == "sensor"
+    }
+    agree = np.ones(rig.n, dtype=bool)
+    for c in codec.codings.values():
+        if c.section == "sensor" and c.kind == "float":
+            agree &= np.abs(rig.sensor[c.field] - native_sensor[c.field]) <= 0.5 * c.lsb_si()
+    assert agree[-1], "the rig's plant ends the trip more than half a DBC step from the native's"
+    tube = command_tube(runs["calibration"], native_sensor, codec, sensor_steps=1.0)
+    for name, ref in tube.reference.items():  # the reference is the native loop's controller
+        np.testing.assert_array_equal(ref, nat.channels[f"command.{name}"].values, name)
+    outside = _outside(tube, rig.commands, agree)
+    assert not outside, (outside, f"{agree.sum()} of {rig.n} ticks agree")
