@@ -34,7 +34,6 @@ from typing import Any
 import numpy as np
 
 from bench.can.codec import BusCodec
-from bench.replay.engine import _frame_columns
 from controller.signals import SensorFrame
 
 # A part in 1e9 on half a step, for the float rounding of the DBC-to-SI conversions (as
@@ -63,6 +62,21 @@ class Tube:
             name: np.flatnonzero(np.abs(np.asarray(commands[name]) - ref) > self.tolerance[name])
             for name, ref in self.reference.items()
         }
+
+
+def _frames(sensor: Mapping[str, np.ndarray], codec: BusCodec) -> list[SensorFrame]:
+    """The SensorFrame of each tick from ``field -> values`` (flags and gear by their kind)."""
+    columns: list[list[Any]] = []
+    for f in dataclasses.fields(SensorFrame):
+        values = np.asarray(sensor[f.name])
+        kind = codec.codings[f"sensor.{f.name}"].kind
+        if kind == "bool":
+            columns.append((values != 0).tolist())
+        elif kind == "int":
+            columns.append(values.astype(np.int64).tolist())
+        else:
+            columns.append(values.astype(np.float64).tolist())
+    return [SensorFrame(*row) for row in zip(*columns, strict=True)]
 
 
 def _replay(
@@ -98,8 +112,7 @@ def command_tube(
     fields = [
         c.field for c in codec.codings.values() if c.section == "command" and c.kind == "float"
     ]
-    columns = _frame_columns(dict(sensor))
-    frames = [SensorFrame(*row) for row in zip(*columns, strict=True)]
+    frames = _frames(sensor, codec)
     controller = SupervisoryController(calibration)
     ref, ref_modes = _replay(controller, frames, fields)
     tolerance = {
