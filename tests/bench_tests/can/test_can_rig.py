@@ -113,6 +113,9 @@ def test_the_rig_reproduces_the_native_commands_where_the_trajectories_agree(run
         if c.section == "sensor" and c.kind == "float":
             agree &= np.abs(rig.sensor[c.field] - native_sensor[c.field]) <= 0.5 * c.lsb_si()
     assert agree[-1], "the rig's plant ends the trip more than half a DBC step from the native's"
+    # not a tolerance: a guard that the comparison below covers nearly the whole trip (a
+    # trajectory that drifted away would otherwise pass it on a few ticks)
+    assert agree.mean() >= 0.95, f"only {agree.sum()} of {rig.n} ticks agree"
     tube = command_tube(runs["calibration"], native_sensor, codec, sensor_steps=1.0)
     for name, ref in tube.reference.items():  # the reference is the native loop's controller
         np.testing.assert_array_equal(ref, nat.channels[f"command.{name}"].values, name)
