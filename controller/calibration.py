@@ -572,6 +572,13 @@ class Control(_Section):
     pm_speed_integral_gain: float = F(
         0, 10, "1/rad", "P/M free-shaft governor: integral gain, displacement per rad of error"
     )
+    engine_speed_integral_gain_nm_per_rad: float = F(
+        0,
+        200,
+        "N m/rad",
+        "Engine synchroniser (C1, C0): integral gain, torque per rad of speed error; removes "
+        "the steady error of loads the drag feed-forward does not know (accessories)",
+    )
     hybrid_speed_gain_nm_per_radps: float = F(
         0, 1000, "N m/(rad/s)", "Hybrid drive: extra ring torque per rad/s engine over-speed"
     )

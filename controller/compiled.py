@@ -213,6 +213,7 @@ def _control_fields(ct: Control) -> dict[str, Any]:
         sync_x_max=ct.sync_max_displacement,
         pm_loss_x=ct.pm_loss_feedforward,
         pm_ki=ct.pm_speed_integral_gain,
+        engine_ki=ct.engine_speed_integral_gain_nm_per_rad,
         hybrid_gain=ct.hybrid_speed_gain_nm_per_radps,
     )
 
@@ -369,6 +370,7 @@ class CompiledCalibration:
     sync_x_max: float
     pm_loss_x: float
     pm_ki: float
+    engine_ki: float
     hybrid_gain: float
     # engine start
     crank_timeout_ticks: int

@@ -184,7 +184,8 @@ class SupervisoryController:
         seq = self._seq
         seq.step(c, f, d, targets, faults, policy)
         sync = self._sync
-        if not seq.sequenced or sync.pm_i_active:  # else nothing to synchronise or to reset
+        # while anything is synchronised, and once more to reset a governor's integral
+        if not seq.sequenced or sync.pm_i_active or sync.engine_i != 0.0:
             sync.step(c, f, d, o, seq.syncing, targets[2])
         CONTROL_LAWS[mode](f, c, d, o, seq, self._starter)
         if targets[0] is _LAUNCH:

@@ -6,9 +6,9 @@ governs the speed on one side of it to the speed on the other:
 | clutch | slip | actuator | how |
 |---|---|---|---|
 | C2 | P/M shaft - ring | P/M | :meth:`Synchronisers.pm_free`: C2 open, the unloaded shaft governed to the ring speed (lag-predicted, PI with friction feed-forward) |
-| C1 | sun - carrier | engine | :func:`engine_governor` to the carrier speed, when it runs and the mode wants it |
+| C1 | sun - carrier | engine | :meth:`Synchronisers.engine_pi` (:func:`engine_governor` plus integral action) to the carrier speed, when it runs and the mode wants it |
 | C1 | sun - carrier | P/M | C2 locked, engine off: :func:`pm_loaded` governs the ring (and through it the sun) to the carrier speed, with the feed-forward of the ring torque that holds the sun against its drag (``T_r = -beta T_drag``, PHYSICS.md section 3) |
-| C0 | carrier - gearbox input | engine | C1 locked and the engine running and wanted: :func:`engine_governor` to the gearbox input speed |
+| C0 | carrier - gearbox input | engine | C1 locked and the engine running and wanted: :meth:`Synchronisers.engine_pi` to the gearbox input speed |
 | C0 | carrier - gearbox input | P/M | C1 and C2 locked: :func:`pm_loaded` on the whole coupler |
 
 A synchroniser's command (``Outputs.x_sync`` / ``Outputs.throttle_sync``) overrides the control
@@ -38,25 +38,30 @@ def pm_loaded(
     return clamp(inertia * c.pm_bw * (w_target - w_now) / kdp, -1.0, 1.0)
 
 
-def engine_governor(c: CompiledCalibration, w_target: float, we: float) -> float:
-    """Throttle that holds the engine (sun) at w_target: drag feed-forward plus P action."""
+def engine_governor(
+    c: CompiledCalibration, w_target: float, we: float, integral_nm: float = 0.0
+) -> float:
+    """Throttle that holds the engine (sun) at w_target: drag feed-forward plus P action, plus
+    integral_nm (N m, the integral action of :meth:`Synchronisers.engine_pi`)."""
     wot = c.wot_nm_at(we)
     if wot <= 1.0:
         return 0.0
     if w_target < c.idle_radps:
         w_target = c.idle_radps
-    tq = c.engine_inertia_kgm2 * c.engine_bw * (w_target - we) + c.drag_nm_at(we)
+    tq = c.engine_inertia_kgm2 * c.engine_bw * (w_target - we) + c.drag_nm_at(we) + integral_nm
     return clamp(tq / wot, 0.0, 1.0)
 
 
 class Synchronisers:
     """Picks the synchronising actuator each tick; holds the free-shaft P/M governor's state.
 
-    State: ``pm_i`` (integral of the free-shaft governor), ``pm_i_active`` (it ran last tick)
-    and ``wpm_prev`` (the P/M speed of the last tick, for its acceleration).
+    State: ``pm_i`` (integral of the free-shaft governor), ``pm_i_active`` (it ran last tick),
+    ``wpm_prev`` (the P/M speed of the last tick, for its acceleration) and ``engine_i`` (N m,
+    integral of the engine synchroniser, :meth:`engine_pi`; 0 whenever the engine does not
+    synchronise).
     """
 
-    __slots__ = ("pm_i", "pm_i_active", "wpm_prev")
+    __slots__ = ("engine_i", "pm_i", "pm_i_active", "wpm_prev")
 
     def __init__(self) -> None:
         self.reset()
@@ -66,6 +71,7 @@ class Synchronisers:
         self.pm_i = 0.0
         self.pm_i_active = False
         self.wpm_prev = 0.0
+        self.engine_i = 0.0
 
     def step(
         self,
@@ -91,7 +97,7 @@ class Synchronisers:
             if syncing[1]:
                 we = f.engine_speed_radps
                 if f.engine_running and engine_wanted:
-                    throttle_sync = engine_governor(c, f.carrier_speed_radps, we)
+                    throttle_sync = self.engine_pi(c, f.carrier_speed_radps, we)
                 elif f.c2_locked and c2_target is not _OFF and kdp > 0.0:
                     beta = c.beta
                     # C2 locked, C1 open: the ring speed sets the sun speed against the carrier
@@ -109,7 +115,7 @@ class Synchronisers:
                 # else: the engine is started on its own (C1 open) by the mode's control law
             elif syncing[0] and d.ratio > 0.0:
                 if f.c1_locked and f.engine_running and engine_wanted:
-                    throttle_sync = engine_governor(c, d.w_gbin, f.engine_speed_radps)
+                    throttle_sync = self.engine_pi(c, d.w_gbin, f.engine_speed_radps)
                 elif f.c1_locked and f.c2_locked and c2_target is not _OFF and kdp > 0.0:
                     # C1 and C2 locked: the P/M turns the whole coupler with the engine on it.
                     # Feed-forward: the engine's drag, or its breakaway torque when stopped (as
@@ -130,9 +136,32 @@ class Synchronisers:
                     )
         else:
             x_sync = self.pm_free(c, f.ring_speed_radps, f.pm_speed_radps, kdp)
+        if throttle_sync is None:
+            self.engine_i = 0.0
         o.x_sync = x_sync
         o.throttle_sync = throttle_sync
         self.wpm_prev = f.pm_speed_radps
+
+    def engine_pi(self, c: CompiledCalibration, w_target: float, we: float) -> float:
+        """Throttle that governs the running engine to w_target (at least idle) to close a
+        clutch's slip: :func:`engine_governor` plus integral action.
+
+        The drag feed-forward knows only the engine's own friction, not what else loads the
+        sun (the accessories, 40-75 N m; the free ring's drag), and the P action alone leaves
+        a steady error of that load / (I_e engine_bw): 75 N m / 7.2 N m s gave 10 rad/s
+        against a 6.3 rad/s slip tolerance, and C1 never locked (campaign trip-12-0427). The
+        integral (engine_speed_integral_gain, N m per rad of error) removes it; it uses the
+        integral of the ticks before (a first tick is the P law's), and holds while the
+        throttle is saturated the way the error would push it (anti-windup).
+        """
+        if w_target < c.idle_radps:
+            w_target = c.idle_radps
+        integral = self.engine_i
+        throttle = engine_governor(c, w_target, we, integral)
+        err = w_target - we
+        if not ((throttle >= 1.0 and err > 0.0) or (throttle <= 0.0 and err < 0.0)):
+            self.engine_i = integral + c.engine_ki * err * c.dt_s
+        return throttle
 
     def pm_free(self, c: CompiledCalibration, w_target: float, wpm: float, kdp: float) -> float:
         """C2 open: displacement that drives the unloaded P/M shaft towards w_target."""
