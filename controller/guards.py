@@ -175,6 +175,20 @@ def dynamic_start_possible(f: SensorFrame, c: CompiledCalibration, t: Timers) ->
     )
 
 
+def dynamic_start_cannot_pump(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """A dynamic start with C1 still open whose P/M can no longer pump: the accumulator reached
+    the pumping cut-off (regen_lost's, with dynamic_start_possible's entry threshold below it as
+    the hysteresis). With C1 open the P/M raises the stopped engine to the carrier by braking
+    the ring (pumping); once the output guard forbids pumping nothing closes C1's slip, and the
+    engine, unfuelled until C1 locks, runs down. Seen with cold gas and a full accumulator: the
+    start entered at 329 bar, the first 0.2 s of pumping took it to 344, and C1 timed out three
+    times (CLUTCH_C1_NO_LOCK latched, campaign trip-12-0368); engine drive then starts the
+    engine on its own with C1 open and the engine locks C1 itself."""
+    return (
+        not f.c1_locked and not f.engine_running and f.accumulator_pressure_pa >= c.p_pumping_off_pa
+    )
+
+
 def stopped_engine_off(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """Below the stop speed with the engine not running (restart at standstill)."""
     return f.vehicle_speed_mps < c.stop_mps and not f.engine_running

@@ -261,6 +261,14 @@ TRANSITIONS: list[dict[str, Any]] = [
         "conditions": [g.dwell_elapsed, g.hydraulic_drive_should_end, g.dynamic_start_out_of_reach],
     },
     {
+        # the P/M can no longer pump to raise the engine with C1 open (accumulator full):
+        # engine drive starts the engine on its own and locks C1 with it
+        "trigger": "dynamic_start_pumping_blocked",
+        "source": M.DYNAMIC_HYDRAULIC_START,
+        "dest": M.ENGINE_DRIVE,
+        "conditions": [g.dynamic_start_cannot_pump],
+    },
+    {
         "trigger": "engine_fired",
         "source": M.DYNAMIC_HYDRAULIC_START,
         "dest": M.ENGINE_DRIVE,

@@ -5,6 +5,9 @@ change on to the gearbox only once the P/M's displacement (which lags the comman
 ``pm_displacement_lag_s``) has come down below 5 %, so that no P/M torque acts on the coupler
 while the gearbox is in neutral (it would spin the free coupler, even backwards); meanwhile it
 commands the displacement to zero (unless a synchroniser needs the P/M) and reports SHIFTING.
+
+The P/M speed per carrier speed that the gear choice protects (:func:`ring_factors`) is the mode's,
+except that a mode with C1 locked (ring = carrier) counts as C1-open while C1 is not yet locked.
 """
 
 from __future__ import annotations
@@ -44,11 +47,12 @@ class ShiftGate:
     P/M's actual displacement, a first-order lag of the command).
     """
 
-    __slots__ = ("_ring_factor", "gear_cmd", "gears", "x_est")
+    __slots__ = ("_c1_open_factor", "_ring_factor", "gear_cmd", "gears", "x_est")
 
     def __init__(self, c: CompiledCalibration) -> None:
         self.gears = GearSelector(c)
         self._ring_factor = ring_factors(c)
+        self._c1_open_factor = (1.0 + c.beta) / c.beta
         self.reset()
 
     def reset(self) -> None:
@@ -72,8 +76,15 @@ class ShiftGate:
         if mode is _M_OFF:
             self.gear_cmd = 0
             return 0
+        ring_factor = self._ring_factor[mode]
+        if ring_factor == 1.0 and not f.c1_locked:
+            # a C1-locked mode still synchronising C1 (a dynamic start raising the engine, a
+            # relock): the ring turns faster than the carrier, up to (1 + beta) / beta x with the
+            # engine at rest. Judged at 1.0, a dynamic start downshifted 4 -> 3 at 40 km/h with
+            # the engine running down and put the P/M at 2,700 rpm (limit 2,400; trip-12-0368)
+            ring_factor = self._c1_open_factor
         wanted = self.gears.step(
-            f.vehicle_speed_mps, f.accel_pedal, f.gear, mode in _REGEN, self._ring_factor[mode]
+            f.vehicle_speed_mps, f.accel_pedal, f.gear, mode in _REGEN, ring_factor
         )
         gear_cmd = self.gear_cmd
         if wanted != gear_cmd and gear_cmd != 0:

@@ -28,10 +28,13 @@ UP12 = C.up_mps[0][0]  # 1 -> 2 upshift speed at pedal 0
 class _Frame:
     """The fields the shift gate reads."""
 
-    def __init__(self, speed_mps: float, gear: int) -> None:
+    def __init__(
+        self, speed_mps: float, gear: int, accel_pedal: float = 0.0, c1_locked: bool = True
+    ) -> None:
         self.vehicle_speed_mps = speed_mps
-        self.accel_pedal = 0.0
+        self.accel_pedal = accel_pedal
         self.gear = gear
+        self.c1_locked = c1_locked
 
 
 def _gate_in_first(c: CompiledCalibration) -> ShiftGate:
@@ -131,3 +134,21 @@ def test_ring_factors() -> None:
     assert f[Mode.BRAKING_HIGH] == 1.0
     assert f[Mode.BRAKING_LOW] == f[Mode.BRAKING_MIDDLE] == f[Mode.HYBRID_DRIVE] == c1_open
     assert f[Mode.ENGINE_DRIVE] == 0.0 and f[Mode.OFF] == 0.0
+
+
+def test_a_c1_locked_mode_with_c1_still_open_judges_the_pm_speed_c1_open() -> None:
+    # a dynamic start raising the engine (C1 open, C2 locked) in 4th at 40 km/h, full pedal: the
+    # schedule wants 3rd. With C1 locked the ring (P/M) turns with the carrier, 1,765 rpm in
+    # 3rd, within the margin; with C1 open and the engine running down it turns up to
+    # (1 + beta) / beta x the carrier, 2,440 rpm, over the 0.9 x 2,400 rpm margin: the gate
+    # holds 4th (trip-12-0368 downshifted and put the P/M at 2,700 rpm)
+    v = 40.0 / 3.6
+    carrier3 = v / C.wheel_radius_m * C.overall_ratio(3)
+    limit = C.pm_speed_margin * C.pm_max_speed_radps
+    assert carrier3 < limit < carrier3 * (1.0 + C.beta) / C.beta
+    for c1_locked, expected in ((True, 3), (False, 4)):
+        gate = ShiftGate(C)
+        gate.gears.requested = gate.gear_cmd = 4
+        frame = _Frame(v, 4, accel_pedal=1.0, c1_locked=c1_locked)
+        gear = gate.request(frame, C, Outputs(), Mode.DYNAMIC_HYDRAULIC_START, 0.0)  # type: ignore[arg-type]
+        assert gear == expected, c1_locked
