@@ -266,6 +266,18 @@ def ring_speed_allows_c1_open(f: SensorFrame, c: CompiledCalibration, t: Timers)
     return carrier * (1.0 + c.beta) / c.beta <= c.pm_speed_margin * c.pm_max_speed_radps
 
 
+def ring_speed_allows_high_tier(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """The high tier locks C1 and C2: the P/M turns with the carrier. In top gear, where no
+    upshift can bring it down, the high tier only while that stays within the P/M's speed
+    limit, with the gear choice's margin (as ring_speed_allows_c1_open for the C1-open tiers).
+    Without it braking at 100 km/h in 5th on a downhill locked C2 with the P/M at 2,570-2,670
+    rpm, over its 2,400 rpm, for 30 s (campaign trip-12-0257); friction braking instead."""
+    if f.gear < c.n_gears:
+        return True
+    carrier = f.vehicle_speed_mps / c.wheel_radius_m * c.overall_ratio(f.gear)
+    return carrier <= c.pm_speed_margin * c.pm_max_speed_radps
+
+
 def sun_reaction_lost(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     return not sun_reaction_available(f, c, t)
 

@@ -19,7 +19,9 @@
    zero.
 7. **Control law** of the mode (:data:`~controller.control_laws.CONTROL_LAWS`): throttle, fuel,
    starter, P/M displacement and friction brake for the mode.
-8. **Launch control** of C0 (:mod:`controller.launch`) in the modes whose C0 target is LAUNCH.
+8. **Launch control** of C0 (:mod:`controller.launch`) in the modes whose C0 target is LAUNCH;
+   then the friction brake the controller adds on its own: hill hold
+   (:mod:`controller.hill_hold`) and engine overrun protection (:mod:`controller.overrun`).
 9. **Output guards** (:mod:`controller.output_guards`): arbitration (synchronisers over laws,
    brake over propulsion, nothing in neutral), the clutch interlock (never an engage and a
    release in the same tick), the shift gate (:mod:`controller.shifting`: no gear change under
@@ -47,6 +49,7 @@ from controller.launch import c0_launch
 from controller.machine import ModeModel, build_machine, guard_table
 from controller.modes import BrakingTier, Clutch, Mode, SubState
 from controller.output_guards import guard_outputs
+from controller.overrun import overrun_brake_nm
 from controller.sequencer import ClutchSequencer
 from controller.shifting import ShiftGate
 from controller.signals import CommandFrame, Diagnostics, SensorFrame
@@ -192,6 +195,9 @@ class SupervisoryController:
             self._launch(f, d, o, seq)
         if mode is not _M_OFF:
             self._hold(mode, f, d, o)
+            overrun = overrun_brake_nm(c, d.w_gbin)
+            if overrun > o.friction:
+                o.friction = overrun
         # clutch faults raised this tick count now (limp home takes over next tick)
         timers.active_faults = active = policy.active
         timers.hydraulics_inhibited = policy.hydraulics_inhibited
