@@ -10,6 +10,14 @@ not fixed yet are listed in docs/campaign.md (Findings).
 | 0002 | hydraulic launches short of the demand by the P/M's friction (70 N m) | P/M loss feed-forward in hydraulic drive |
 | 0019 | a hop's dip at 5 km/h after braking in 3rd: 3 -> 2 -> 1, two torque interruptions in 1.5 s (1.32 % short once the P/M feed-forward was in) | skip downshifts (``controller.gears``) |
 | 0080 | crush load at rest on +7.3 %, accumulator drained, full pedal: neither way out of hydraulic drive held (the demand made "can run coupled" true, nothing turned the engine to firing speed); stood at p_min to the end | ``dynamic_start_out_of_reach`` guards ``hydraulic_drive_ends_at_crawl`` |
+
+Found by the 500-trip campaign of seed 12 (the faults and invariant violations left there):
+
+| trip | what happened | fix |
+|---|---|---|
+| 0368 | cold gas, full accumulator: a dynamic start with C1 open pumped the accumulator from 329 to 344 bar in 0.2 s, pumping was then forbidden and nothing closed C1's slip; a downshift in it put the P/M at 2,700 rpm; CLUTCH_C1_NO_LOCK | ``dynamic_start_pumping_blocked`` (to engine drive); the shift gate judges the P/M speed C1-open while C1 is open |
+| 0427 | the engine's P-only synchroniser settled 7-9 rad/s above the carrier against the accessories' 75 N m (tolerance 6.3 rad/s): C1 never locked in engine drive; CLUTCH_C1_NO_LOCK | integral action in the engine synchroniser (``engine_speed_integral_gain_nm_per_rad``) |
+| 0257 | a trace above the bus's top speed on -5.3 %: the wheels overran the engine to 2,730 rpm (both buses), and the high tier locked C2 with the P/M at 2,670 rpm; 9,153 invariant ticks | engine overrun brake (``controller.overrun``); ``ring_speed_allows_high_tier`` |
 """
 
 from __future__ import annotations
@@ -40,6 +48,8 @@ def _campaign_trip(index: int) -> tuple[Any, Any]:
 
     _, table = load_vehicle_data("zk6126hg")
     spec = generate_trips(12, 1, start=index)[0]
+    if spec.skip_reason:
+        pytest.skip(spec.skip_reason)
     figures, _ = run_trip(
         spec,
         load_calibration("baseline"),
@@ -136,6 +146,35 @@ def test_trip_0067_a_60_kmh_cruise_reaches_60_kmh() -> None:
 def test_trip_0002_hydraulic_launches_keep_up_with_the_conventional_bus() -> None:
     """Four hops on up to +7.7 % with the accumulator full: 1.08 % short at 0f474f7."""
     verdict, _ = _campaign_trip(2)
+    assert verdict.ok, (verdict.failed, verdict.values)
+
+
+@pytest.mark.slow
+def test_trip_0368_a_dynamic_start_on_a_full_accumulator_latches_nothing() -> None:
+    """Before: CLUTCH_C1_NO_LOCK at 54.4 s and 2,639 ticks of P/M over-speed."""
+    verdict, figures = _campaign_trip(368)
+    assert verdict.values["faults_latched"] == 0, figures["hybrid"].get("faults")
+    assert verdict.values["invariant_violations"] == 0
+    assert verdict.ok, (verdict.failed, verdict.values)
+
+
+@pytest.mark.slow
+def test_trip_0427_the_engine_locks_c1_against_its_accessory_load() -> None:
+    """Before: CLUTCH_C1_NO_LOCK at 112.0 s after three timeouts in engine drive. (The trip
+    still fails trace RMS and distance: its hydraulic launches fall behind the conventional
+    bus's, docs/campaign.md.)"""
+    verdict, figures = _campaign_trip(427)
+    assert verdict.values["faults_latched"] == 0, figures["hybrid"].get("faults")
+    assert verdict.values["limp_home_s"] == 0
+    assert verdict.values["invariant_violations"] == 0
+
+
+@pytest.mark.slow
+def test_trip_0257_no_engine_or_pm_over_speed_on_a_downhill_above_top_speed() -> None:
+    """Before: 3,571 ticks of engine and 5,582 of P/M over-speed (the conventional bus: 3,560
+    of engine over-speed)."""
+    verdict, figures = _campaign_trip(257)
+    assert verdict.values["invariant_violations"] == 0, figures["hybrid"].get("invariant_detail")
     assert verdict.ok, (verdict.failed, verdict.values)
 
 
