@@ -32,7 +32,7 @@ _REGEN = frozenset({Mode.BRAKING_LOW, Mode.BRAKING_MIDDLE, Mode.BRAKING_HIGH})
 def ring_factors(c: CompiledCalibration) -> dict[Mode, float]:
     """P/M speed per carrier speed in each mode with C2 locked (0 where the P/M is free)."""
     c1_open = (1.0 + c.beta) / c.beta  # C1 open, engine (sun) at rest relative to the ring
-    factors = dict.fromkeys(Mode, 0.0)
+    factors: dict[Mode, float] = {mode: 0.0 for mode in Mode}
     for mode in (Mode.HYDRAULIC_DRIVE, Mode.DYNAMIC_HYDRAULIC_START, Mode.BRAKING_HIGH):
         factors[mode] = 1.0
     for mode in (Mode.BRAKING_LOW, Mode.BRAKING_MIDDLE, Mode.HYBRID_DRIVE):
