@@ -47,6 +47,7 @@ MODULES: tuple[str, ...] = (
     "controller/hill_hold",
     "controller/launch",
     "controller/output_guards",
+    "controller/overrun",
     "controller/sequencer",
     "controller/shifting",
     "controller/starter",

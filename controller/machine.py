@@ -116,6 +116,7 @@ TRANSITIONS: list[dict[str, Any]] = [
             g.brake_pressed,
             g.regen_possible,
             g.regen_spares_engine,
+            g.ring_speed_allows_high_tier,
             g.high_tier_wanted,
         ],
     },
@@ -128,6 +129,7 @@ TRANSITIONS: list[dict[str, Any]] = [
             g.brake_pressed,
             g.regen_possible,
             g.regen_spares_engine,
+            g.ring_speed_allows_high_tier,
             g.c1_not_relockable,
         ],
     },
@@ -259,6 +261,14 @@ TRANSITIONS: list[dict[str, Any]] = [
         "source": M.HYDRAULIC_DRIVE,
         "dest": M.ENGINE_DRIVE,
         "conditions": [g.dwell_elapsed, g.hydraulic_drive_should_end, g.dynamic_start_out_of_reach],
+    },
+    {
+        # the P/M can no longer pump to raise the engine with C1 open (accumulator full):
+        # engine drive starts the engine on its own and locks C1 with it
+        "trigger": "dynamic_start_pumping_blocked",
+        "source": M.DYNAMIC_HYDRAULIC_START,
+        "dest": M.ENGINE_DRIVE,
+        "conditions": [g.dynamic_start_cannot_pump],
     },
     {
         "trigger": "engine_fired",
