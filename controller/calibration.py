@@ -385,6 +385,18 @@ class Hydraulics(_Section):
     hydraulic_drive_enter_torque_fraction: float = F(
         0.1, 3, "1", "Engine drive hands over to hydraulic drive only below this fraction"
     )
+    engine_min_run_s: float = Field(
+        0.0,
+        ge=0,
+        le=60,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description=(
+            "Engine drive stops the engine for hydraulic drive only once it has run this long "
+            "since it last started: the demand swinging across the hydraulic-drive entry and "
+            "exit lines had stopped it and restarted it within half a second"
+        ),
+    )
     crank_ring_torque_nm: float = F(0, 3000, "N m", "P/M torque cranking the engine")
     dynamic_start_throttle: float = F(0, 1, "1", "Throttle while the engine fires in a start")
     hybrid_enabled: bool = Field(..., description="Allow hybrid drive (C1 off, C2 on)")
@@ -485,6 +497,30 @@ class Braking(_Section):
         description=(
             "A C1-open tier hands over to the high tier (C1 locked again) once the gearbox input "
             "falls below this, while the engine could still be governed to it (above idle)"
+        ),
+    )
+    overrun_fuel_hold_s: float = Field(
+        0.0,
+        ge=0,
+        le=10,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description=(
+            "An engine running when braking begins stays fuelled in overrun (zero throttle: above "
+            "idle its governor injects nothing, the same drag as unfuelled) for this long into the "
+            "braking, so that a brake tap does not stop it and the accelerator after it needs no "
+            "restart; 0: the regeneration tiers cut the fuel at once"
+        ),
+    )
+    overrun_fuel_min_speed_rpm: float = Field(
+        800.0,
+        ge=0,
+        le=3000,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "rpm"},
+        description=(
+            "The overrun fuel hold ends as soon as the engine turns slower than this (above "
+            "idle: nearer idle its governor would inject fuel and push against the braking)"
         ),
     )
     high_tier_while_c1_locked_min_speed_kmh: float = Field(
@@ -775,6 +811,16 @@ class Calibration(BaseModel):
                 self.faults.pm_overspeed_rpm,
                 f"broken ordering: must exceed vehicle.pm_max_speed_rpm "
                 f"{self.vehicle.pm_max_speed_rpm}",
+            )
+        b = self.braking
+        if b.overrun_fuel_hold_s > 0 and not (
+            b.overrun_fuel_min_speed_rpm > self.vehicle.engine_idle_speed_rpm
+        ):
+            raise _problem(
+                "braking.overrun_fuel_min_speed_rpm",
+                self.braking.overrun_fuel_min_speed_rpm,
+                f"broken ordering: must exceed vehicle.engine_idle_speed_rpm "
+                f"{self.vehicle.engine_idle_speed_rpm}",
             )
         if not self.pedals.standstill_hold_torque_nm <= self.vehicle.friction_brake_max_torque_nm:
             raise _problem(

@@ -119,6 +119,7 @@ def _strategy_fields(a: Accumulator, h: Hydraulics, dt: float) -> dict[str, Any]
         # starter restarts it (the conventional start-stop bus)
         starter_start_stop=h.start_stop_enabled and not h.enabled,
         engine_stop_delay_ticks=_ticks(h.engine_stop_delay_s, dt),
+        engine_min_run_ticks=_ticks(h.engine_min_run_s, dt),
         hd_max_mps=h.hydraulic_drive_max_speed_kmh * KMH,
         hd_enter_max_mps=(h.hydraulic_drive_max_speed_kmh - h.hydraulic_drive_speed_hysteresis_kmh)
         * KMH,
@@ -186,6 +187,8 @@ def _braking_fields(b: Braking, dt: float) -> dict[str, Any]:
         high_tier_while_c1_locked_min_mps=b.high_tier_while_c1_locked_min_speed_kmh * KMH,
         c1_open_min_radps=b.c1_open_min_speed_rpm * RPM,
         c1_relock_radps=b.c1_relock_speed_rpm * RPM,
+        overrun_hold_ticks=_ticks(b.overrun_fuel_hold_s, dt),
+        overrun_min_radps=b.overrun_fuel_min_speed_rpm * RPM,
     )
 
 
@@ -307,6 +310,7 @@ class CompiledCalibration:
     start_stop: bool
     starter_start_stop: bool
     engine_stop_delay_ticks: int
+    engine_min_run_ticks: int
     hd_max_mps: float
     hd_enter_max_mps: float
     hd_max_torque_fraction: float
@@ -354,6 +358,8 @@ class CompiledCalibration:
     high_tier_while_c1_locked_min_mps: float
     c1_open_min_radps: float
     c1_relock_radps: float
+    overrun_hold_ticks: int
+    overrun_min_radps: float
     # clutches
     slip_tol_radps: float
     lock_timeout_ticks: int

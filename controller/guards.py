@@ -23,14 +23,25 @@ class Timers:
     | active_faults | bitmask | :class:`~controller.modes.Fault` bits whose reaction is in force |
     | | | (confirmed and not yet healed, or latched): limp home |
     | hydraulics_inhibited | bool | a sequencing fault degraded the bus to engine only for a while |
+    | engine_on_ticks | tick | ticks the engine has been running without a break (0 while it is |
+    | | | not), counted up to ``engine_min_run_ticks`` (:meth:`count_engine_on`) |
     """
 
-    __slots__ = ("active_faults", "hydraulics_inhibited", "ticks_in_mode")
+    __slots__ = ("active_faults", "engine_on_ticks", "hydraulics_inhibited", "ticks_in_mode")
 
     def __init__(self) -> None:
         self.ticks_in_mode = 0
         self.active_faults = 0
         self.hydraulics_inhibited = False
+        self.engine_on_ticks = 0
+
+    def count_engine_on(self, running: bool, limit: int) -> None:
+        """Once per tick, before the guards: the engine's run time since its last start, in
+        ticks, saturating at ``limit`` (all that :func:`engine_run_dwell_elapsed` asks)."""
+        if not running:
+            self.engine_on_ticks = 0
+        elif self.engine_on_ticks < limit:
+            self.engine_on_ticks += 1
 
 
 Guard = Callable[[SensorFrame, CompiledCalibration, Timers], bool]
@@ -105,6 +116,16 @@ def vehicle_stopped(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
 
 def engine_running(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     return bool(f.engine_running)
+
+
+def engine_not_running(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """The engine is not running. Braking hands over to hydraulic drive, which runs the
+    engine unfuelled, only then: an engine still running as the brake is released (the
+    overrun fuel hold, :mod:`controller.overrun`) goes on in engine drive, whose own way to
+    hydraulic drive checks the demand in the gear engaged and the engine's run time (in 3rd
+    at 19 km/h hydraulic drive had stopped it, could not carry the accelerator that followed
+    and restarted it 0.6 s later: campaign trip-12-0404)."""
+    return not f.engine_running
 
 
 def engine_up_to_idle(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
@@ -192,8 +213,31 @@ def _carrier_demand_nm(f: SensorFrame, c: CompiledCalibration) -> float:
     return c.wheel_torque_demand_nm(f.vehicle_speed_mps, f.accel_pedal) / (ratio * c.eta_driveline)
 
 
+def c0_locked(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """C0 is locked: engine drive is not launching through C0 slip. Hydraulic drive locks C0
+    at once (the launch's partial apply counts as applied), so leaving a C0 launch for it
+    clamped C0 across the slip between the engine at launch speed (1000 rpm) and a creeping
+    gearbox input (300 rpm): a 12-27 kN m jolt at the wheels, the driver braked, and the
+    engine stopped and was restarted (campaign trip-12-0224, creep at 2.6-7.8 km/h: engine
+    drive charged the accumulator to the launch pressure and handed over, 8 times)."""
+    return bool(f.c0_locked)
+
+
+def engine_run_dwell_elapsed(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """The engine has run ``engine_min_run_s`` since its last start: only then may engine drive
+    stop it for hydraulic drive (else the demand swinging across the hydraulic-drive entry and
+    exit lines stopped and restarted it within 0.3-0.5 s: campaign trip-12-0325)."""
+    return t.engine_on_ticks >= c.engine_min_run_ticks
+
+
 def hydraulic_demand_ok(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    """The driver asks no more than the P/M can comfortably give (entry, with hysteresis)."""
+    """The driver asks no more than the P/M can comfortably give (entry, with hysteresis), in
+    the gear engaged. In neutral (a shift under way) the demand on the carrier is not known:
+    read as 0 it let engine drive stop the engine for hydraulic drive at full pedal in the
+    middle of a downshift, and the new gear's demand ended hydraulic drive 0.4 s later with
+    a dynamic restart (campaign trip-12-0404: 4 such stop-restart pairs in 0.97 km)."""
+    if c.overall_ratio(f.gear) <= 0.0:
+        return False
     return _carrier_demand_nm(f, c) <= c.hd_enter_torque_fraction * c.pm_max_ring_nm(
         f.accumulator_pressure_pa
     )

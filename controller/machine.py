@@ -220,7 +220,12 @@ TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "brake_released_hydraulic",
         "source": BRAKING,
         "dest": M.HYDRAULIC_DRIVE,
-        "conditions": [g.dwell_elapsed, g.brake_released, g.hydraulic_launch_ready],
+        "conditions": [
+            g.dwell_elapsed,
+            g.brake_released,
+            g.engine_not_running,
+            g.hydraulic_launch_ready,
+        ],
     },
     {
         "trigger": "brake_released_dynamic_start",
@@ -288,6 +293,8 @@ TRANSITIONS: list[dict[str, Any]] = [
             g.accel_pressed,
             g.hydraulic_launch_ready,
             g.hydraulic_demand_ok,
+            g.c0_locked,
+            g.engine_run_dwell_elapsed,
         ],
     },
 ]

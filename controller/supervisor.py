@@ -18,7 +18,9 @@
    own shaft (C2 open) or the ring (C2 locked), the engine governs the sun, to bring a slip to
    zero.
 7. **Control law** of the mode (:data:`~controller.control_laws.CONTROL_LAWS`): throttle, fuel,
-   starter, P/M displacement and friction brake for the mode.
+   starter, P/M displacement and friction brake for the mode; then the overrun fuel hold
+   (:mod:`controller.overrun`: a running engine stays fuelled at zero throttle in the first
+   seconds of braking, so that a brake tap does not stop it).
 8. **Launch control** of C0 (:mod:`controller.launch`) in the modes whose C0 target is LAUNCH.
 9. **Output guards** (:mod:`controller.output_guards`): arbitration (synchronisers over laws,
    brake over propulsion, nothing in neutral), the clutch interlock (never an engage and a
@@ -47,6 +49,7 @@ from controller.launch import c0_launch
 from controller.machine import ModeModel, build_machine, guard_table
 from controller.modes import BrakingTier, Clutch, Mode, SubState
 from controller.output_guards import guard_outputs
+from controller.overrun import OverrunHold
 from controller.sequencer import ClutchSequencer
 from controller.shifting import ShiftGate
 from controller.signals import CommandFrame, Diagnostics, SensorFrame
@@ -62,6 +65,8 @@ _M_STANDSTILL_HYDRAULIC_START = Mode.STANDSTILL_HYDRAULIC_START
 _S_ACTIVE = SubState.ACTIVE
 _S_LAUNCH = SubState.LAUNCH
 _T_NONE = BrakingTier.NONE
+_REGEN_TIERS = frozenset({Mode.BRAKING_LOW, Mode.BRAKING_MIDDLE, Mode.BRAKING_HIGH})
+_BRAKING = _REGEN_TIERS | {Mode.FRICTION_BRAKING}
 _TIER = {
     Mode.BRAKING_LOW: BrakingTier.LOW,
     Mode.BRAKING_MIDDLE: BrakingTier.MIDDLE,
@@ -95,6 +100,7 @@ class SupervisoryController:
         self._seq = ClutchSequencer()
         self._sync = Synchronisers()
         self._starter = Starter(self.fault_policy)
+        self._overrun = OverrunHold()
         self._shift = ShiftGate(calibration)
         self.gears = self._shift.gears
         self._fired: str | None = None
@@ -121,6 +127,7 @@ class SupervisoryController:
         self._seq.reset()
         self._sync.reset()
         self._starter.reset()
+        self._overrun.reset()
         self._shift.reset()
         self._x = 0.0  # last commanded P/M displacement (the fault monitor's plausibility)
         self._last: CommandFrame | None = None  # last command (the hill hold's drive estimate)
@@ -165,6 +172,7 @@ class SupervisoryController:
         policy.step(faults.confirmed, faults.pending)
         timers.active_faults = policy.active
         timers.hydraulics_inhibited = inhibited = policy.hydraulics_inhibited
+        timers.count_engine_on(f.engine_running, c.engine_min_run_ticks)
         # the mode machine: the first transition of the current mode whose guards all hold
         mode: Mode = self._model.state
         for conds, trigger, _dest in self._table[mode]:
@@ -184,9 +192,13 @@ class SupervisoryController:
         seq = self._seq
         seq.step(c, f, d, targets, faults, policy)
         sync = self._sync
-        if not seq.sequenced or sync.pm_i_active:  # else nothing to synchronise or to reset
+        # else nothing to synchronise or to reset
+        if not seq.sequenced or sync.pm_i_active or sync.c0_i_active:
             sync.step(c, f, d, o, seq.syncing, targets[2])
         CONTROL_LAWS[mode](f, c, d, o, seq, self._starter)
+        # a brake tap does not stop a running engine (controller.overrun)
+        if self._overrun.step(mode in _BRAKING, mode in _REGEN_TIERS, f, c):
+            o.fuel = True
         if targets[0] is _LAUNCH:
             self._launch(f, d, o, seq)
         if mode is not _M_OFF:

@@ -9,7 +9,7 @@ governs the speed on one side of it to the speed on the other:
 | C1 | sun - carrier | engine | :func:`engine_governor` to the carrier speed, when it runs and the mode wants it |
 | C1 | sun - carrier | P/M | C2 locked, engine off: :func:`pm_loaded` governs the ring (and through it the sun) to the carrier speed, with the feed-forward of the ring torque that holds the sun against its drag (``T_r = -beta T_drag``, PHYSICS.md section 3) |
 | C0 | carrier - gearbox input | engine | C1 locked and the engine running and wanted: :func:`engine_governor` to the gearbox input speed |
-| C0 | carrier - gearbox input | P/M | C1 and C2 locked: :func:`pm_loaded` on the whole coupler |
+| C0 | carrier - gearbox input | P/M | C1 and C2 locked: :func:`pm_loaded` on the whole coupler, with the engine's drag fed forward and integral action (``pm_speed_integral_gain``) for the loads it does not know |
 
 A synchroniser's command (``Outputs.x_sync`` / ``Outputs.throttle_sync``) overrides the control
 law's use of the same actuator while it acts.
@@ -52,11 +52,12 @@ def engine_governor(c: CompiledCalibration, w_target: float, we: float) -> float
 class Synchronisers:
     """Picks the synchronising actuator each tick; holds the free-shaft P/M governor's state.
 
-    State: ``pm_i`` (integral of the free-shaft governor), ``pm_i_active`` (it ran last tick)
-    and ``wpm_prev`` (the P/M speed of the last tick, for its acceleration).
+    State: ``pm_i`` (integral of the free-shaft governor), ``pm_i_active`` (it ran last tick),
+    ``c0_i`` and ``c0_i_active`` (the same for the P/M turning the whole coupler to C0) and
+    ``wpm_prev`` (the P/M speed of the last tick, for its acceleration).
     """
 
-    __slots__ = ("pm_i", "pm_i_active", "wpm_prev")
+    __slots__ = ("c0_i", "c0_i_active", "pm_i", "pm_i_active", "wpm_prev")
 
     def __init__(self) -> None:
         self.reset()
@@ -65,6 +66,8 @@ class Synchronisers:
         """No synchronisation in progress."""
         self.pm_i = 0.0
         self.pm_i_active = False
+        self.c0_i = 0.0
+        self.c0_i_active = False
         self.wpm_prev = 0.0
 
     def step(
@@ -82,6 +85,7 @@ class Synchronisers:
         policy wants it running; the policy fuels the engine only when it wants it).
         """
         engine_wanted = o.engine_wanted
+        c0_i_active = False
         x_sync: float | None = None
         throttle_sync: float | None = None
         kdp = d.kdp
@@ -116,6 +120,17 @@ class Synchronisers:
                     # the C1 branch has it), so that the proportional part need not overcome it
                     # first (a P law alone asked ~150 N m against 200 N m of breakaway)
                     ff = c.drag_nm_at(f.engine_speed_radps) / kdp
+                    # Integral action for the loads the feed-forward does not know: the
+                    # auxiliaries' belt torque on the crank (130 N m at 775 rpm with the store
+                    # recharging) and the P/M's own friction. With the P law alone the coupler
+                    # settled 100 rpm short of the gearbox input (1.7x the slip tolerance) and
+                    # CLUTCH_C0_NO_LOCK latched after two retries (campaign trip-12-0216:
+                    # hydraulic drive after friction braking with the accumulator full, 14 km/h
+                    # in 2nd).
+                    err = d.w_gbin - f.carrier_speed_radps
+                    xi = clamp(self.c0_i + c.pm_ki * err * c.dt_s, -c.sync_x_max, c.sync_x_max)
+                    self.c0_i = xi
+                    c0_i_active = True
                     x_sync = clamp(
                         pm_loaded(
                             c,
@@ -124,12 +139,16 @@ class Synchronisers:
                             kdp,
                             c.pm_inertia_kgm2 + c.engine_inertia_kgm2,
                         )
-                        + (ff if d.w_gbin > f.carrier_speed_radps else -ff),
+                        + (ff if err > 0.0 else -ff)
+                        + xi,
                         -1.0,
                         1.0,
                     )
         else:
             x_sync = self.pm_free(c, f.ring_speed_radps, f.pm_speed_radps, kdp)
+        if not c0_i_active:
+            self.c0_i = 0.0
+        self.c0_i_active = c0_i_active
         o.x_sync = x_sync
         o.throttle_sync = throttle_sync
         self.wpm_prev = f.pm_speed_radps

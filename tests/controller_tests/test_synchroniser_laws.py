@@ -148,7 +148,9 @@ C0_PM = {"c1_locked": True, "c2_locked": True, "engine_running": False, "engine_
 def _c0_expected(d: Derived, wc: float, we: float) -> float:
     ff = C.drag_nm_at(we) / d.kdp
     inertia = C.pm_inertia_kgm2 + C.engine_inertia_kgm2
-    return inertia * C.pm_bw * (d.w_gbin - wc) / d.kdp + (ff if d.w_gbin > wc else -ff)
+    # and the integral's first tick (a fresh synchroniser)
+    xi = C.pm_ki * (d.w_gbin - wc) * C.dt_s
+    return inertia * C.pm_bw * (d.w_gbin - wc) / d.kdp + (ff if d.w_gbin > wc else -ff) + xi
 
 
 def test_c0_by_the_pm_closed_form_with_the_drag_towards_the_target() -> None:
@@ -160,6 +162,29 @@ def test_c0_by_the_pm_closed_form_with_the_drag_towards_the_target() -> None:
         assert -1.0 < expected < 1.0
         assert _close(o.x_sync, expected), wc
         assert o.x_sync is not None and (o.x_sync > 0.0) == (wc < w_gbin)
+
+
+def test_c0_by_the_pm_integrates_a_steady_slip_and_starts_afresh() -> None:
+    """A load the feed-forward does not know (the auxiliaries' belt torque: trip-12-0216 settled
+    100 rpm short under the P law alone): the integral grows by pm_ki x slip x dt a tick, up to
+    sync_max_displacement, and is gone once C0 is no longer being synchronised."""
+    s = Synchronisers()
+    _, d = _once(C0, **C0_PM)
+    wc = d.w_gbin - 10.0
+    x = []
+    for _ in range(3):
+        o, _ = _step(s, C0, carrier_speed_radps=wc, **C0_PM)
+        x.append(o.x_sync)
+    step = C.pm_ki * 10.0 * C.dt_s
+    assert step > 0.0
+    assert _close(x[1] - x[0], step) and _close(x[2] - x[1], step)
+    for _ in range(int(2 * C.sync_x_max / step) + 10):
+        _step(s, C0, carrier_speed_radps=wc, **C0_PM)
+    assert s.c0_i == C.sync_x_max
+    _step(s, [False, False, False], carrier_speed_radps=wc, **C0_PM)
+    assert s.c0_i == 0.0 and not s.c0_i_active
+    o, _ = _step(s, C0, carrier_speed_radps=wc, **C0_PM)
+    assert _close(o.x_sync, x[0])
 
 
 def test_c0_by_the_pm_feed_forward_sign_at_and_beside_the_target() -> None:
