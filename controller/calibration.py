@@ -385,18 +385,6 @@ class Hydraulics(_Section):
     hydraulic_drive_enter_torque_fraction: float = F(
         0.1, 3, "1", "Engine drive hands over to hydraulic drive only below this fraction"
     )
-    engine_min_run_s: float = Field(
-        0.0,
-        ge=0,
-        le=60,
-        allow_inf_nan=False,
-        json_schema_extra={"unit": "s"},
-        description=(
-            "Engine drive stops the engine for hydraulic drive only once it has run this long "
-            "since it last started: the demand swinging across the hydraulic-drive entry and "
-            "exit lines had stopped it and restarted it within half a second"
-        ),
-    )
     crank_ring_torque_nm: float = F(0, 3000, "N m", "P/M torque cranking the engine")
     dynamic_start_throttle: float = F(0, 1, "1", "Throttle while the engine fires in a start")
     hybrid_enabled: bool = Field(..., description="Allow hybrid drive (C1 off, C2 on)")

@@ -119,7 +119,6 @@ def _strategy_fields(a: Accumulator, h: Hydraulics, dt: float) -> dict[str, Any]
         # starter restarts it (the conventional start-stop bus)
         starter_start_stop=h.start_stop_enabled and not h.enabled,
         engine_stop_delay_ticks=_ticks(h.engine_stop_delay_s, dt),
-        engine_min_run_ticks=_ticks(h.engine_min_run_s, dt),
         hd_max_mps=h.hydraulic_drive_max_speed_kmh * KMH,
         hd_enter_max_mps=(h.hydraulic_drive_max_speed_kmh - h.hydraulic_drive_speed_hysteresis_kmh)
         * KMH,
@@ -310,7 +309,6 @@ class CompiledCalibration:
     start_stop: bool
     starter_start_stop: bool
     engine_stop_delay_ticks: int
-    engine_min_run_ticks: int
     hd_max_mps: float
     hd_enter_max_mps: float
     hd_max_torque_fraction: float

@@ -23,25 +23,14 @@ class Timers:
     | active_faults | bitmask | :class:`~controller.modes.Fault` bits whose reaction is in force |
     | | | (confirmed and not yet healed, or latched): limp home |
     | hydraulics_inhibited | bool | a sequencing fault degraded the bus to engine only for a while |
-    | engine_on_ticks | tick | ticks the engine has been running without a break (0 while it is |
-    | | | not), counted up to ``engine_min_run_ticks`` (:meth:`count_engine_on`) |
     """
 
-    __slots__ = ("active_faults", "engine_on_ticks", "hydraulics_inhibited", "ticks_in_mode")
+    __slots__ = ("active_faults", "hydraulics_inhibited", "ticks_in_mode")
 
     def __init__(self) -> None:
         self.ticks_in_mode = 0
         self.active_faults = 0
         self.hydraulics_inhibited = False
-        self.engine_on_ticks = 0
-
-    def count_engine_on(self, running: bool, limit: int) -> None:
-        """Once per tick, before the guards: the engine's run time since its last start, in
-        ticks, saturating at ``limit`` (all that :func:`engine_run_dwell_elapsed` asks)."""
-        if not running:
-            self.engine_on_ticks = 0
-        elif self.engine_on_ticks < limit:
-            self.engine_on_ticks += 1
 
 
 Guard = Callable[[SensorFrame, CompiledCalibration, Timers], bool]
@@ -221,13 +210,6 @@ def c0_locked(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     engine stopped and was restarted (campaign trip-12-0224, creep at 2.6-7.8 km/h: engine
     drive charged the accumulator to the launch pressure and handed over, 8 times)."""
     return bool(f.c0_locked)
-
-
-def engine_run_dwell_elapsed(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    """The engine has run ``engine_min_run_s`` since its last start: only then may engine drive
-    stop it for hydraulic drive (else the demand swinging across the hydraulic-drive entry and
-    exit lines stopped and restarted it within 0.3-0.5 s: campaign trip-12-0325)."""
-    return t.engine_on_ticks >= c.engine_min_run_ticks
 
 
 def hydraulic_demand_ok(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:

@@ -294,7 +294,6 @@ TRANSITIONS: list[dict[str, Any]] = [
             g.hydraulic_launch_ready,
             g.hydraulic_demand_ok,
             g.c0_locked,
-            g.engine_run_dwell_elapsed,
         ],
     },
 ]

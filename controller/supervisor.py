@@ -172,7 +172,6 @@ class SupervisoryController:
         policy.step(faults.confirmed, faults.pending)
         timers.active_faults = policy.active
         timers.hydraulics_inhibited = inhibited = policy.hydraulics_inhibited
-        timers.count_engine_on(f.engine_running, c.engine_min_run_ticks)
         # the mode machine: the first transition of the current mode whose guards all hold
         mode: Mode = self._model.state
         for conds, trigger, _dest in self._table[mode]:

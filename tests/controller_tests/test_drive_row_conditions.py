@@ -25,10 +25,6 @@ from controller.signals import SensorFrame
 C = CompiledCalibration.from_calibration(load_calibration("baseline"))
 LONG = 10 * C.mode_dwell_ticks
 SHORT = C.mode_dwell_ticks - 1  # one tick short of the mode dwell
-# the engine's run time (Timers.engine_on_ticks, for engine_run_dwell_elapsed): its minimum
-# when running, except in the one case that holds it a tick short
-RUN = C.engine_min_run_ticks
-SHORT_RUN = {("engine_to_hydraulic", "engine_run_dwell_elapsed"): RUN - 1}
 GEAR = FRAME.gear
 
 
@@ -201,28 +197,24 @@ CASES: dict[str, tuple[Mode, Case, dict[str, Case]]] = {
             "hydraulic_launch_ready": (replace(HANDOVER, accumulator_pressure_pa=P_LOW), LONG),
             "hydraulic_demand_ok": (replace(HANDOVER, accel_pedal=1.0), LONG),
             "c0_locked": (replace(HANDOVER, c0_locked=False), LONG),
-            "engine_run_dwell_elapsed": (HANDOVER, LONG),  # run time: SHORT_RUN
         },
     ),
 }
 
 
-def _first_trigger(mode: Mode, f: SensorFrame, ticks: int, run: int = RUN) -> str | None:
+def _first_trigger(mode: Mode, f: SensorFrame, ticks: int) -> str | None:
     ctl = SupervisoryController(C)
     ctl._machine.set_state(mode)
     ctl.timers.ticks_in_mode = ticks
-    # the controller counts this tick's running engine itself before its guards
-    ctl.timers.engine_on_ticks = run - 1
     fired: list[str] = []
     ctl.add_transition_listener(lambda trigger, source, dest: fired.append(trigger))
     ctl.step(f)
     return fired[0] if fired else None
 
 
-def _holds(name: str, f: SensorFrame, ticks: int, run: int = RUN) -> bool:
+def _holds(name: str, f: SensorFrame, ticks: int) -> bool:
     t = Timers()
     t.ticks_in_mode = ticks
-    t.engine_on_ticks = run if f.engine_running else 0
     return bool(getattr(g, name)(f, C, t))
 
 
@@ -240,7 +232,6 @@ def test_row_fires_on_its_frame(row: str) -> None:
 def test_each_condition_is_needed_alone(row: str, condition: str) -> None:
     source, _, alone = CASES[row]
     f, ticks = alone[condition]
-    run = SHORT_RUN.get((row, condition), RUN)
     for name in alone:  # the row's conditions as declared (machine.py)
-        assert _holds(name, f, ticks, run) == (name != condition), name
-    assert _first_trigger(source, f, ticks, run) != row
+        assert _holds(name, f, ticks) == (name != condition), name
+    assert _first_trigger(source, f, ticks) != row

@@ -6,7 +6,6 @@ the campaign's engine-starts property; docs/campaign.md, Findings), each held to
 | overrun fuel hold: a running engine stays fuelled (zero throttle) for ``overrun_fuel_hold_s`` of braking, above ``overrun_fuel_min_speed_rpm`` | ``controller.overrun.OverrunHold`` | 0058 |
 | no hydraulic-drive entry judged in neutral (the demand is unknown mid-shift) | ``guards.hydraulic_demand_ok`` | 0404 |
 | no hydraulic-drive entry from a C0 launch (C0 slipping) | ``guards.c0_locked`` on ``engine_to_hydraulic`` | 0224 |
-| engine drive stops the engine for hydraulic drive only after ``engine_min_run_s`` of running | ``guards.engine_run_dwell_elapsed`` on ``engine_to_hydraulic`` | 0325, 0404 |
 | braking hands a still-running engine to engine drive, not to hydraulic drive | ``guards.engine_not_running`` on ``brake_released_hydraulic`` | 0404 |
 """
 
@@ -56,7 +55,6 @@ def test_the_calibration_sets_the_rules() -> None:
     """The baseline has them on (a test below would pass vacuously at 0 ticks)."""
     assert CAL.overrun_hold_ticks == 200  # 2.0 s at 10 ms
     assert CAL.overrun_min_radps == pytest.approx(800.0 * RPM)
-    assert CAL.engine_min_run_ticks == 500  # 5.0 s
 
 
 # --- overrun fuel hold ---------------------------------------------------------------------------
@@ -121,16 +119,15 @@ def _row(trigger: str, mode: Mode) -> tuple[g.Guard, ...]:
     raise AssertionError(f"{trigger} is not a row of {mode.name}")
 
 
-def _fires(f: SensorFrame, engine_on_ticks: int) -> bool:
+def _fires(f: SensorFrame) -> bool:
     t = g.Timers()
     t.ticks_in_mode = 10_000
-    t.engine_on_ticks = engine_on_ticks
     return all(guard(f, CAL, t) for guard in _row("engine_to_hydraulic", Mode.ENGINE_DRIVE))
 
 
 def test_engine_to_hydraulic_fires_in_gear_with_c0_locked() -> None:
     """The reference case of the three below: every guard of the row holds."""
-    assert _fires(DRIVING, CAL.engine_min_run_ticks)
+    assert _fires(DRIVING)
 
 
 def test_no_hydraulic_drive_entry_judged_in_neutral() -> None:
@@ -139,7 +136,7 @@ def test_no_hydraulic_drive_entry_judged_in_neutral() -> None:
     full = dataclasses.replace(DRIVING, accel_pedal=1.0)
     assert not g.hydraulic_demand_ok(full, CAL, t)  # in 2nd: more than the P/M gives
     assert not g.hydraulic_demand_ok(dataclasses.replace(full, gear=0), CAL, t)
-    assert not _fires(dataclasses.replace(DRIVING, gear=0), CAL.engine_min_run_ticks)
+    assert not _fires(dataclasses.replace(DRIVING, gear=0))
 
 
 def test_no_hydraulic_drive_entry_from_a_c0_launch() -> None:
@@ -151,29 +148,8 @@ def test_no_hydraulic_drive_entry_from_a_c0_launch() -> None:
         carrier_speed_radps=CAL.launch_radps, ring_speed_radps=CAL.launch_radps,
     )  # fmt: skip
     assert abs(creep.carrier_speed_radps - w_gbin) > 50.0 * CAL.slip_tol_radps / 60.0
-    assert not _fires(creep, CAL.engine_min_run_ticks)
-    assert _fires(dataclasses.replace(creep, c0_locked=True), CAL.engine_min_run_ticks)
-
-
-def test_engine_stopped_for_hydraulic_drive_only_after_its_minimum_run_time() -> None:
-    n = CAL.engine_min_run_ticks
-    assert not _fires(DRIVING, n - 1)
-    assert _fires(DRIVING, n)
-
-
-def test_the_engine_run_timer_counts_running_ticks_and_restarts_at_a_stop() -> None:
-    t = g.Timers()
-    n = CAL.engine_min_run_ticks
-    for _ in range(n - 1):
-        t.count_engine_on(True, n)
-    assert not g.engine_run_dwell_elapsed(DRIVING, CAL, t)
-    t.count_engine_on(True, n)
-    assert g.engine_run_dwell_elapsed(DRIVING, CAL, t)
-    for _ in range(10):
-        t.count_engine_on(True, n)
-    assert t.engine_on_ticks == n  # saturates
-    t.count_engine_on(False, n)
-    assert t.engine_on_ticks == 0 and not g.engine_run_dwell_elapsed(DRIVING, CAL, t)
+    assert not _fires(creep)
+    assert _fires(dataclasses.replace(creep, c0_locked=True))
 
 
 def test_braking_hands_a_running_engine_to_engine_drive_not_hydraulic_drive() -> None:
