@@ -110,7 +110,7 @@ def engine_running(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
 def engine_not_running(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """The engine is not running. Braking hands over to hydraulic drive, which runs the
     engine unfuelled, only then: an engine still running as the brake is released (the
-    overrun fuel hold, :mod:`controller.overrun`) goes on in engine drive, whose own way to
+    overrun fuel hold, :mod:`controller.fuel_hold`) goes on in engine drive, whose own way to
     hydraulic drive checks the demand in the gear engaged and the engine's run time (in 3rd
     at 19 km/h hydraulic drive had stopped it, could not carry the accelerator that followed
     and restarted it 0.6 s later: campaign trip-12-0404)."""

@@ -19,7 +19,7 @@
    zero.
 7. **Control law** of the mode (:data:`~controller.control_laws.CONTROL_LAWS`): throttle, fuel,
    starter, P/M displacement and friction brake for the mode; then the overrun fuel hold
-   (:mod:`controller.overrun`: a running engine stays fuelled at zero throttle in the first
+   (:mod:`controller.fuel_hold`: a running engine stays fuelled at zero throttle in the first
    seconds of braking, so that a brake tap does not stop it).
 8. **Launch control** of C0 (:mod:`controller.launch`) in the modes whose C0 target is LAUNCH.
 9. **Output guards** (:mod:`controller.output_guards`): arbitration (synchronisers over laws,
@@ -49,7 +49,7 @@ from controller.launch import c0_launch
 from controller.machine import ModeModel, build_machine, guard_table
 from controller.modes import BrakingTier, Clutch, Mode, SubState
 from controller.output_guards import guard_outputs
-from controller.overrun import OverrunHold
+from controller.fuel_hold import OverrunHold
 from controller.sequencer import ClutchSequencer
 from controller.shifting import ShiftGate
 from controller.signals import CommandFrame, Diagnostics, SensorFrame
@@ -195,7 +195,7 @@ class SupervisoryController:
         if not seq.sequenced or sync.pm_i_active or sync.c0_i_active:
             sync.step(c, f, d, o, seq.syncing, targets[2])
         CONTROL_LAWS[mode](f, c, d, o, seq, self._starter)
-        # a brake tap does not stop a running engine (controller.overrun)
+        # a brake tap does not stop a running engine (controller.fuel_hold)
         if self._overrun.step(mode in _BRAKING, mode in _REGEN_TIERS, f, c):
             o.fuel = True
         if targets[0] is _LAUNCH:

@@ -7,7 +7,7 @@ the figures.
 
 | trip | what happened | fix |
 |---|---|---|
-| 0058 | CBD window on -5.4 %, a steady 35 km/h: the driver alternates brake and accelerator; each brake tap cut the fuel (regeneration tier), each accelerator tap restarted the engine: 18 starts in 0.95 km (bound 7.9) | overrun fuel hold (``controller.overrun``) |
+| 0058 | CBD window on -5.4 %, a steady 35 km/h: the driver alternates brake and accelerator; each brake tap cut the fuel (regeneration tier), each accelerator tap restarted the engine: 18 starts in 0.95 km (bound 7.9) | overrun fuel hold (``controller.fuel_hold``) |
 | 0224 | creep at 2.6-7.8 km/h: engine drive on a C0 launch reached the launch pressure and handed over to hydraulic drive, which clamped C0 across the launch slip; the jolt made the driver brake, the engine stopped and was cranked again (11 starts in 0.36 km) | ``c0_locked`` on ``engine_to_hydraulic`` |
 """
 

@@ -3,7 +3,7 @@ the campaign's engine-starts property; docs/campaign.md, Findings), each held to
 
 | rule | where | campaign trip |
 |---|---|---|
-| overrun fuel hold: a running engine stays fuelled (zero throttle) for ``overrun_fuel_hold_s`` of braking, above ``overrun_fuel_min_speed_rpm`` | ``controller.overrun.OverrunHold`` | 0058 |
+| overrun fuel hold: a running engine stays fuelled (zero throttle) for ``overrun_fuel_hold_s`` of braking, above ``overrun_fuel_min_speed_rpm`` | ``controller.fuel_hold.OverrunHold`` | 0058 |
 | no hydraulic-drive entry judged in neutral (the demand is unknown mid-shift) | ``guards.hydraulic_demand_ok`` | 0404 |
 | no hydraulic-drive entry from a C0 launch (C0 slipping) | ``guards.c0_locked`` on ``engine_to_hydraulic`` | 0224 |
 | braking hands a still-running engine to engine drive, not to hydraulic drive | ``guards.engine_not_running`` on ``brake_released_hydraulic`` | 0404 |
@@ -20,7 +20,7 @@ from controller import load_calibration
 from controller.compiled import CompiledCalibration
 from controller.machine import guard_table
 from controller.modes import Mode
-from controller.overrun import OverrunHold
+from controller.fuel_hold import OverrunHold
 from controller.signals import SensorFrame
 
 CAL = CompiledCalibration.from_calibration(load_calibration("baseline"))
