@@ -42,6 +42,7 @@ MODULES: tuple[str, ...] = (
     "controller/derived",
     "controller/fault_policy",
     "controller/faults",
+    "controller/fuel_hold",
     "controller/gears",
     "controller/guards",
     "controller/hill_hold",

@@ -487,6 +487,30 @@ class Braking(_Section):
             "falls below this, while the engine could still be governed to it (above idle)"
         ),
     )
+    overrun_fuel_hold_s: float = Field(
+        0.0,
+        ge=0,
+        le=10,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description=(
+            "An engine running when braking begins stays fuelled in overrun (zero throttle: above "
+            "idle its governor injects nothing, the same drag as unfuelled) for this long into the "
+            "braking, so that a brake tap does not stop it and the accelerator after it needs no "
+            "restart; 0: the regeneration tiers cut the fuel at once"
+        ),
+    )
+    overrun_fuel_min_speed_rpm: float = Field(
+        800.0,
+        ge=0,
+        le=3000,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "rpm"},
+        description=(
+            "The overrun fuel hold ends as soon as the engine turns slower than this (above "
+            "idle: nearer idle its governor would inject fuel and push against the braking)"
+        ),
+    )
     high_tier_while_c1_locked_min_speed_kmh: float = Field(
         18.0,
         ge=0,
@@ -782,6 +806,16 @@ class Calibration(BaseModel):
                 self.faults.pm_overspeed_rpm,
                 f"broken ordering: must exceed vehicle.pm_max_speed_rpm "
                 f"{self.vehicle.pm_max_speed_rpm}",
+            )
+        b = self.braking
+        if b.overrun_fuel_hold_s > 0 and not (
+            b.overrun_fuel_min_speed_rpm > self.vehicle.engine_idle_speed_rpm
+        ):
+            raise _problem(
+                "braking.overrun_fuel_min_speed_rpm",
+                self.braking.overrun_fuel_min_speed_rpm,
+                f"broken ordering: must exceed vehicle.engine_idle_speed_rpm "
+                f"{self.vehicle.engine_idle_speed_rpm}",
             )
         if not self.pedals.standstill_hold_torque_nm <= self.vehicle.friction_brake_max_torque_nm:
             raise _problem(

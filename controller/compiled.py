@@ -186,6 +186,8 @@ def _braking_fields(b: Braking, dt: float) -> dict[str, Any]:
         high_tier_while_c1_locked_min_mps=b.high_tier_while_c1_locked_min_speed_kmh * KMH,
         c1_open_min_radps=b.c1_open_min_speed_rpm * RPM,
         c1_relock_radps=b.c1_relock_speed_rpm * RPM,
+        overrun_hold_ticks=_ticks(b.overrun_fuel_hold_s, dt),
+        overrun_min_radps=b.overrun_fuel_min_speed_rpm * RPM,
     )
 
 
@@ -355,6 +357,8 @@ class CompiledCalibration:
     high_tier_while_c1_locked_min_mps: float
     c1_open_min_radps: float
     c1_relock_radps: float
+    overrun_hold_ticks: int
+    overrun_min_radps: float
     # clutches
     slip_tol_radps: float
     lock_timeout_ticks: int

@@ -18,7 +18,9 @@
    own shaft (C2 open) or the ring (C2 locked), the engine governs the sun, to bring a slip to
    zero.
 7. **Control law** of the mode (:data:`~controller.control_laws.CONTROL_LAWS`): throttle, fuel,
-   starter, P/M displacement and friction brake for the mode.
+   starter, P/M displacement and friction brake for the mode; then the overrun fuel hold
+   (:mod:`controller.fuel_hold`: a running engine stays fuelled at zero throttle in the first
+   seconds of braking, so that a brake tap does not stop it).
 8. **Launch control** of C0 (:mod:`controller.launch`) in the modes whose C0 target is LAUNCH;
    then the friction brake the controller adds on its own: hill hold
    (:mod:`controller.hill_hold`) and engine overrun protection (:mod:`controller.overrun`).
@@ -43,6 +45,7 @@ from controller.control_laws import CONTROL_LAWS, Outputs, StandstillPolicy, c1_
 from controller.derived import Derived
 from controller.fault_policy import FaultPolicy
 from controller.faults import FaultMonitor
+from controller.fuel_hold import OverrunHold
 from controller.guards import Timers
 from controller.hill_hold import HillHold
 from controller.launch import c0_launch
@@ -65,6 +68,8 @@ _M_STANDSTILL_HYDRAULIC_START = Mode.STANDSTILL_HYDRAULIC_START
 _S_ACTIVE = SubState.ACTIVE
 _S_LAUNCH = SubState.LAUNCH
 _T_NONE = BrakingTier.NONE
+_REGEN_TIERS = frozenset({Mode.BRAKING_LOW, Mode.BRAKING_MIDDLE, Mode.BRAKING_HIGH})
+_BRAKING = _REGEN_TIERS | {Mode.FRICTION_BRAKING}
 _TIER = {
     Mode.BRAKING_LOW: BrakingTier.LOW,
     Mode.BRAKING_MIDDLE: BrakingTier.MIDDLE,
@@ -98,6 +103,7 @@ class SupervisoryController:
         self._seq = ClutchSequencer()
         self._sync = Synchronisers()
         self._starter = Starter(self.fault_policy)
+        self._overrun = OverrunHold()
         self._shift = ShiftGate(calibration)
         self.gears = self._shift.gears
         self._fired: str | None = None
@@ -124,6 +130,7 @@ class SupervisoryController:
         self._seq.reset()
         self._sync.reset()
         self._starter.reset()
+        self._overrun.reset()
         self._shift.reset()
         self._x = 0.0  # last commanded P/M displacement (the fault monitor's plausibility)
         self._last: CommandFrame | None = None  # last command (the hill hold's drive estimate)
@@ -193,9 +200,12 @@ class SupervisoryController:
         seq.step(c, f, d, targets, faults, policy)
         sync = self._sync
         # while anything is synchronised, and once more to reset a governor's integral
-        if not seq.sequenced or sync.pm_i_active or sync.engine_i != 0.0:
+        if not seq.sequenced or sync.pm_i_active or sync.c0_i_active or sync.engine_i != 0.0:
             sync.step(c, f, d, o, seq.syncing, targets[2])
         CONTROL_LAWS[mode](f, c, d, o, seq, self._starter)
+        # a brake tap does not stop a running engine (controller.fuel_hold)
+        if self._overrun.step(mode in _BRAKING, mode in _REGEN_TIERS, f, c):
+            o.fuel = True
         if targets[0] is _LAUNCH:
             self._launch(f, d, o, seq)
         if mode is not _M_OFF:

@@ -97,6 +97,12 @@ CASES: dict[str, tuple[Mode, Case, dict[str, Case]]] = {
                 ),
                 LONG,
             ),
+            "engine_not_running": (
+                _rolling(
+                    W_COUPLED, P_HIGH, vehicle_speed_mps=0.5 * C.hd_enter_max_mps, **ENGINE_IDLE
+                ),
+                LONG,
+            ),
             "hydraulic_launch_ready": (_rolling(W_COUPLED, P_HIGH, vehicle_speed_mps=FAST), LONG),
         },
     ),
@@ -190,6 +196,7 @@ CASES: dict[str, tuple[Mode, Case, dict[str, Case]]] = {
             "accel_pressed": (replace(HANDOVER, accel_pedal=0.5 * C.accel_on), LONG),
             "hydraulic_launch_ready": (replace(HANDOVER, accumulator_pressure_pa=P_LOW), LONG),
             "hydraulic_demand_ok": (replace(HANDOVER, accel_pedal=1.0), LONG),
+            "c0_locked": (replace(HANDOVER, c0_locked=False), LONG),
         },
     ),
 }

@@ -1,0 +1,45 @@
+"""Issue 12, the campaign's engine-starts property: the mechanisms the 500-trip campaign of seed 12
+found (20 trips over the bound), each with a campaign trip that showed it and now passes, run again through the
+campaign's own runner and judge (both buses, the trip's passengers, charge and temperature).
+The rules themselves are held to the tick in
+``tests/controller_tests/test_engine_stop_restart_rules.py``; docs/campaign.md (Findings) has
+the figures.
+
+| trip | what happened | fix |
+|---|---|---|
+| 0058 | CBD window on -5.4 %, a steady 35 km/h: the driver alternates brake and accelerator; each brake tap cut the fuel (regeneration tier), each accelerator tap restarted the engine: 18 starts in 0.95 km (bound 7.9) | overrun fuel hold (``controller.fuel_hold``) |
+| 0224 | creep at 2.6-7.8 km/h: engine drive on a C0 launch reached the launch pressure and handed over to hydraulic drive, which clamped C0 across the launch slip; the jolt made the driver brake, the engine stopped and was cranked again (11 starts in 0.36 km) | ``c0_locked`` on ``engine_to_hydraulic`` |
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+from test_campaign_mechanisms import _campaign_trip  # seed-12 trip, both runs, judged
+
+
+def _starts_ok(index: int) -> Any:
+    verdict, figures = _campaign_trip(index)
+    assert "engine_starts_per_km" not in verdict.failed, (
+        verdict.values["engine_starts_per_km"],
+        verdict.bounds["engine_starts_per_km"],
+    )
+    return verdict, figures
+
+
+@pytest.mark.slow
+def test_trip_0058_brake_taps_at_a_steady_speed_downhill_do_not_stop_the_engine() -> None:
+    """The built-in CBD cycle: needs nothing from ../shared."""
+    verdict, _ = _starts_ok(58)
+    assert verdict.ok, (verdict.failed, verdict.values)
+
+
+@pytest.mark.slow
+def test_trip_0224_creep_stays_in_engine_drive_on_its_c0_launch() -> None:
+    verdict, _ = _starts_ok(224)
+    assert verdict.ok, (verdict.failed, verdict.values)
+
+
+# The module docstring's table is wider than the line limit on purpose.
+# ruff: noqa: E501
