@@ -24,18 +24,18 @@ REGEN_BAND_PP = 2.5
 COUNT_BAND = 0.20
 COUNT_BAND_MIN = 3
 
-# cycle: (regen_recovery_pct, {clutch: engagements}, engine_starts). Re-centred for issue 12's
-# controller (C1 relocked before a crawl, no regeneration that stops a running engine at a
-# crawl, the C1 reconnect plan, fault-reaction policy, hill hold): measured with
-# `./run hhb simulate --cycle ../shared/cycles/X.csv` on the integration of branch i12b into
-# main 53eab58. Before (issue 11, i11b dee783a): cbd 46.40 %, 15/3/17, 14 starts; manhattan
-# 49.71 %, 40/61/51, 55; ocbc 40.04 %, 90/69/75, 73. The C1-open tiers now hand over to the
-# high tier at the relock speed, so C1 opens less and C0 (launch through C0 slip at a crawl)
-# more.
+# cycle: (regen_recovery_pct, {clutch: engagements}, engine_starts). Re-centred after issue
+# 12's engine-start fixes (the overrun fuel hold keeps a running engine through a brake tap;
+# no hydraulic drive entered in neutral or across a C0 launch), the engine synchroniser's and
+# the C0 synchroniser's integral action and the engine overrun brake: measured with
+# `./run hhb simulate --cycle ../shared/cycles/X.csv` at main 7021612 (the merge of i12d and
+# i12e). Before (53eab58, issue 12's first integration): cbd 46.41 %, 15/3/17, 14 starts;
+# manhattan 50.50 %, 58/37/47, 43; ocbc 40.45 %, 103/52/74, 72. Fewer engine starts (the brake
+# taps no longer stop the engine) and fewer C2 engagements (fewer hydraulic-drive entries).
 CENTRES = {
-    "cbd": (46.41, {"c0": 15, "c1": 3, "c2": 17}, 14),
-    "manhattan": (50.50, {"c0": 58, "c1": 37, "c2": 47}, 43),
-    "ocbc": (40.45, {"c0": 103, "c1": 52, "c2": 74}, 72),
+    "cbd": (45.73, {"c0": 15, "c1": 3, "c2": 17}, 14),
+    "manhattan": (50.34, {"c0": 57, "c1": 41, "c2": 41}, 35),
+    "ocbc": (40.07, {"c0": 101, "c1": 51, "c2": 67}, 54),
 }
 
 
