@@ -1,14 +1,21 @@
 """hhb's closed-loop real-time factor against FASTSim 3.1's, Manhattan at 10 ms, in one run.
 
-    ./run python benchmarks/vs_fastsim.py --fastsim-python VENV/bin/python [--repeat 3]
+    ./run python benchmarks/vs_fastsim.py --fastsim-python VENV/bin/python [--rounds 3]
 
 hhb: ``benchmarks/closed_loop.py``'s measurement (the full loop: driver, controller, plant,
 logging; the hybrid run only, no baseline, no file output), the median of ``--repeat`` runs.
 FASTSim: ``../shared/tools/fastsim_anchor.py --dt 0.01 --no-history`` in the separate venv
 whose python ``--fastsim-python`` names (FASTSim is not a dependency of hhb), the median of its
-own ``--fastsim-runs`` runs after a warm-up. The two alternate (FASTSim, hhb, FASTSim) so that
-a change of the machine's load between them shows as a spread of FASTSim's two figures;
-the ratio uses their mean. Issue 14's target: ratio >= 0.5 (the project's goal 1.0).
+own ``--fastsim-runs`` runs after a warm-up.
+
+The two alternate, FASTSim, hhb, FASTSim, hhb, ..., FASTSim, over ``--rounds`` rounds, and each
+round's ratio compares hhb with the mean of the FASTSim measurements just before and just after
+it. The ratio reported is the median of the rounds' ratios. Why rounds: on the shared machines
+here the speed a process gets changes by up to 2x within seconds, with the load average below
+1 (FASTSim alone measured 688 and 874, or 1231 and 690, before and after one hhb measurement).
+A single before/after pair then decides the ratio by chance, and the median over rounds that
+each carry their own reference does not. Each round's figures are printed. Issue 14's target:
+ratio >= 0.5 (the project's goal 1.0).
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -63,7 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fastsim-python", required=True, help="python of a venv with fastsim==3.1.0")
     ap.add_argument("--cycle", default=str(MANHATTAN), help="cycle CSV (time_s, speed_kmh)")
-    ap.add_argument("--repeat", type=int, default=3, help="hhb runs; the median is used")
+    ap.add_argument("--repeat", type=int, default=3, help="hhb runs a round; their median")
+    ap.add_argument("--rounds", type=int, default=3, help="rounds; the median ratio is reported")
     ap.add_argument("--fastsim-runs", type=int, default=3, help="FASTSim runs per measurement")
     args = ap.parse_args(argv)
     py = Path(args.fastsim_python)
@@ -94,27 +103,34 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         fs_cycle = Path(tmp) / cycle.name
         fastsim_csv(cycle, fs_cycle)
-        before = run_fastsim(str(py), fs_cycle, args.fastsim_runs)
-        wall, _cpu, outcome, _, walls = measure(
-            cycles.resolve_cycle(str(cycle), warn=False), 0.01, "baseline", args.repeat
+        fs_runs = [run_fastsim(str(py), fs_cycle, args.fastsim_runs)]
+        hhb_runs = []
+        for _ in range(args.rounds):
+            hhb_runs.append(
+                measure(cycles.resolve_cycle(str(cycle), warn=False), 0.01, "baseline", args.repeat)
+            )
+            fs_runs.append(run_fastsim(str(py), fs_cycle, args.fastsim_runs))
+    fs_rtfs = [r["sim_time_to_wall_ratio"] for r in fs_runs]
+    print(f"cycle             {cycle.name}, dt 10 ms")
+    ratios = []
+    for i, (wall, _cpu, outcome, _, walls) in enumerate(hhb_runs):
+        sim_s = outcome.loop.simulated_s
+        hhb_rtf = sim_s / wall
+        fs_rtf = (fs_rtfs[i] + fs_rtfs[i + 1]) / 2.0
+        ratios.append(hhb_rtf / fs_rtf)
+        print(
+            f"round {i + 1}           hhb real-time factor {hhb_rtf:.0f} (median of {len(walls)}: "
+            f"{', '.join(f'{w:.2f}' for w in walls)} s wall; "
+            f"{wall / outcome.loop.n_ticks * 1e6:.1f} us a tick), "
+            f"FASTSim {fs_rtf:.0f} (before / after: {fs_rtfs[i]:.0f} / {fs_rtfs[i + 1]:.0f}): "
+            f"ratio {ratios[-1]:.3f}"
         )
-        after = run_fastsim(str(py), fs_cycle, args.fastsim_runs)
-    sim_s = outcome.loop.simulated_s
-    hhb_rtf = sim_s / wall
-    fs_rtfs = [before["sim_time_to_wall_ratio"], after["sim_time_to_wall_ratio"]]
-    fs_rtf = sum(fs_rtfs) / len(fs_rtfs)
-    ratio = hhb_rtf / fs_rtf
-    print(f"cycle             {cycle.name}, dt 10 ms ({sim_s:.0f} s simulated)")
+    print(f"FASTSim version   {fs_runs[0].get('fastsim_version', '?')} ({sim_s:.0f} s simulated)")
+    ratio = statistics.median(ratios)
     print(
-        f"hhb closed loop   real-time factor {hhb_rtf:.0f} "
-        f"(median of {len(walls)}: {', '.join(f'{w:.2f}' for w in walls)} s wall; "
-        f"{wall / outcome.loop.n_ticks * 1e6:.1f} us a tick)"
+        f"ratio             {ratio:.3f}  (median of {len(ratios)} rounds, hhb / FASTSim; "
+        "target >= 0.5, goal 1.0)"
     )
-    print(
-        f"FASTSim {before.get('fastsim_version', '?'):<9} real-time factor {fs_rtf:.0f} "
-        f"(before / after hhb: {fs_rtfs[0]:.0f} / {fs_rtfs[1]:.0f})"
-    )
-    print(f"ratio             {ratio:.3f}  (hhb / FASTSim; target >= 0.5, goal 1.0)")
     print(f"machine load      {os.getloadavg()[0]:.2f} (1-min average, {os.cpu_count()} cores)")
     return 0
 
