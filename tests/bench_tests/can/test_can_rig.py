@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from can_helpers import MANHATTAN
+from can_helpers import MANHATTAN, native_and_on_bus
 
 from bench import cycles as cyc
 from bench import simulate as sim
-from bench.can.codec import BusCodec, BusController
+from bench.can.codec import BusCodec
 from bench.can.rig import run_rig
 from bench.can.tube import Tube, command_tube
 
@@ -22,15 +22,7 @@ def runs() -> dict:
         cyc.resolve_cycle(str(MANHATTAN), warn=False) if MANHATTAN.is_file() else cyc.cbd_cycle()
     )
     setup = sim.prepare(cyc.cycle_head(cycle, DURATION_S), baseline=False)
-    codec = BusCodec()
-    native = sim.run_one(setup, setup.calibration, "hybrid", "baseline").loop.log
-    on_bus = sim.run_one(
-        setup,
-        setup.calibration,
-        "hybrid",
-        "baseline",
-        wrap_controller=lambda c: BusController(c, codec),
-    ).loop.log
+    native, on_bus = native_and_on_bus(setup)
     return {
         "rig": run_rig(setup, channel="rig-test"),
         "native": native,

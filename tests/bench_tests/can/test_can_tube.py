@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from can_helpers import TRIP
+from can_helpers import TRIP, native_and_on_bus
 
 from bench import cycles as cyc
 from bench import simulate as sim
-from bench.can.codec import BusCodec, BusController
+from bench.can.codec import BusCodec
 from bench.can.tube import command_tube
 
 
@@ -23,15 +23,8 @@ def trip(tmp_path_factory: pytest.TempPathFactory) -> dict:
     setup = sim.prepare(
         cyc.cycle_head(cyc.resolve_cycle(str(path), warn=False), 16.0), baseline=False
     )
+    native, on_bus = native_and_on_bus(setup)
     codec = BusCodec()
-    native = sim.run_one(setup, setup.calibration, "hybrid", "baseline").loop.log
-    on_bus = sim.run_one(
-        setup,
-        setup.calibration,
-        "hybrid",
-        "baseline",
-        wrap_controller=lambda c: BusController(c, codec),
-    ).loop.log
     sensor = {
         c.field: native.channels[c.qname].values
         for c in codec.codings.values()
