@@ -228,12 +228,13 @@ def c0_locked(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
 
 def hydraulic_demand_ok(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """The driver asks no more than the P/M can comfortably give (entry, with hysteresis), in
-    the gear engaged. In neutral (a shift under way) the demand on the carrier is not known:
-    read as 0 it let engine drive stop the engine for hydraulic drive at full pedal in the
-    middle of a downshift, and the new gear's demand ended hydraulic drive 0.4 s later with
-    a dynamic restart (campaign trip-12-0404: 4 such stop-restart pairs in 0.97 km)."""
-    if c.overall_ratio(f.gear) <= 0.0:
-        return False
+    the gear engaged (in neutral none reaches the carrier). Refusing the entry in neutral as
+    well (campaign trip-12-0404: engine drive stopped the engine for hydraulic drive at full
+    pedal in the middle of a downshift, 4 stop-restart pairs in 0.97 km) was tried and taken
+    out again: it sent two crush-loaded hill trips (0413 on +7.5 %, 0222 on +7.6 %) into
+    hydraulic launches at 170 bar that could not hold the bus, which rolled back (194 and 110
+    ticks of reverse motion), and it did not bring 0404 under its bound (8.2 starts/km against
+    8.15; 10.25 without it)."""
     return _carrier_demand_nm(f, c) <= c.hd_enter_torque_fraction * c.pm_max_ring_nm(
         f.accumulator_pressure_pa
     )

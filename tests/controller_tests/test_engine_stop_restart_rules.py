@@ -4,7 +4,6 @@ the campaign's engine-starts property; docs/campaign.md, Findings), each held to
 | rule | where | campaign trip |
 |---|---|---|
 | overrun fuel hold: a running engine stays fuelled (zero throttle) for ``overrun_fuel_hold_s`` of braking, above ``overrun_fuel_min_speed_rpm`` | ``controller.fuel_hold.OverrunHold`` | 0058 |
-| no hydraulic-drive entry judged in neutral (the demand is unknown mid-shift) | ``guards.hydraulic_demand_ok`` | 0404 |
 | no hydraulic-drive entry from a C0 launch (C0 slipping) | ``guards.c0_locked`` on ``engine_to_hydraulic`` | 0224 |
 | braking hands a still-running engine to engine drive, not to hydraulic drive | ``guards.engine_not_running`` on ``brake_released_hydraulic`` | 0404 |
 """
@@ -126,17 +125,8 @@ def _fires(f: SensorFrame) -> bool:
 
 
 def test_engine_to_hydraulic_fires_in_gear_with_c0_locked() -> None:
-    """The reference case of the three below: every guard of the row holds."""
+    """The reference case of the ones below: every guard of the row holds."""
     assert _fires(DRIVING)
-
-
-def test_no_hydraulic_drive_entry_judged_in_neutral() -> None:
-    """Full pedal in the middle of a downshift (gear 0): the demand is unknown, not 0."""
-    t = g.Timers()
-    full = dataclasses.replace(DRIVING, accel_pedal=1.0)
-    assert not g.hydraulic_demand_ok(full, CAL, t)  # in 2nd: more than the P/M gives
-    assert not g.hydraulic_demand_ok(dataclasses.replace(full, gear=0), CAL, t)
-    assert not _fires(dataclasses.replace(DRIVING, gear=0))
 
 
 def test_no_hydraulic_drive_entry_from_a_c0_launch() -> None:
