@@ -25,17 +25,17 @@ COUNT_BAND = 0.20
 COUNT_BAND_MIN = 3
 
 # cycle: (regen_recovery_pct, {clutch: engagements}, engine_starts). Re-centred after issue
-# 12's engine-start fixes (the overrun fuel hold keeps a running engine through a brake tap;
-# no hydraulic drive entered in neutral or across a C0 launch), the engine synchroniser's and
-# the C0 synchroniser's integral action and the engine overrun brake: measured with
-# `./run hhb simulate --cycle ../shared/cycles/X.csv` at main 7021612 (the merge of i12d and
-# i12e). Before (53eab58, issue 12's first integration): cbd 46.41 %, 15/3/17, 14 starts;
-# manhattan 50.50 %, 58/37/47, 43; ocbc 40.45 %, 103/52/74, 72. Fewer engine starts (the brake
-# taps no longer stop the engine) and fewer C2 engagements (fewer hydraulic-drive entries).
+# 12's fault, invariant and engine-start fixes (the overrun fuel hold keeps a running engine
+# through a brake tap; no hydraulic drive entered across a C0 launch; the engine and C0
+# synchronisers' integral action; the engine overrun brake), measured with
+# `./run hhb simulate --cycle ../shared/cycles/X.csv` at main 63b1827. Before (53eab58, issue
+# 12's first integration): cbd 46.41 %, 15/3/17, 14 starts; manhattan 50.50 %, 58/37/47, 43;
+# ocbc 40.45 %, 103/52/74, 72. (With the neutral refusal of hydraulic_demand_ok, taken out
+# again at 63b1827, Manhattan had 35 starts and OCBC 54.)
 CENTRES = {
     "cbd": (45.73, {"c0": 15, "c1": 3, "c2": 17}, 14),
-    "manhattan": (50.34, {"c0": 57, "c1": 41, "c2": 41}, 35),
-    "ocbc": (40.07, {"c0": 101, "c1": 51, "c2": 67}, 54),
+    "manhattan": (50.33, {"c0": 57, "c1": 41, "c2": 47}, 43),
+    "ocbc": (40.06, {"c0": 101, "c1": 51, "c2": 76}, 70),
 }
 
 
