@@ -93,7 +93,7 @@ def build(directory: Path | None = None, *, log: Path | None = None) -> Path:
         for rel in digests:
             shutil.copy2(_native.REPO_ROOT / rel, work / rel)
         if _native.source_digests(work) != digests:  # a source changed while being copied
-            raise BuildError("controller sources changed during the build; run it again")
+            raise BuildError("sources changed during the build; run it again")
         version_xy = f"{sys.version_info[0]}.{sys.version_info[1]}"
         (work / "mypy.ini").write_text(_MYPY_INI.format(version=version_xy))
         cmd = [sys.executable, "-m", "mypyc", "--config-file", "mypy.ini"]

@@ -35,6 +35,7 @@ PACKAGES = ("controller", "bench")
 
 # What the last activate() found, for reports ("compiled (mypyc)" or why not).
 status = "pure Python (not checked)"
+_checked: tuple[bool, str] | None = None  # activate()'s check, made once
 
 
 def native_dir() -> Path:
@@ -81,8 +82,10 @@ def check(directory: Path | None = None, root: Path = REPO_ROOT) -> tuple[bool, 
 def activate(package: str, package_path: list[str]) -> bool:
     """Put the compiled build of ``package`` first on ``package_path`` (the package's
     ``__path__``) when :func:`check` allows it; sets :data:`status`. Returns whether it did."""
-    global status
-    ok, status = check()
+    global status, _checked
+    if _checked is None:  # one check for both packages (hashing every source once a process)
+        _checked = check()
+    ok, status = _checked
     if not ok:
         return False
     directory = native_dir()

@@ -24,6 +24,7 @@ pumps into the accumulator); torques in N m, ``o.friction`` at the wheels (>= 0)
 from __future__ import annotations
 
 import ast
+import functools
 from collections.abc import Callable
 
 from controller._native import PACKAGE_ROOT
@@ -495,14 +496,18 @@ CONTROL_LAWS: dict[Mode, ControlLaw] = {
 def law_doc(law: ControlLaw) -> str:
     """A law's docstring; for a law of the compiled build (:mod:`controller._native`, which
     keeps no docstrings) the one in this module's source file."""
-    doc = law.__doc__
-    if doc:
-        return doc
+    return law.__doc__ or _source_docstrings().get(law.__name__, "")
+
+
+@functools.cache
+def _source_docstrings() -> dict[str, str]:
+    """Each top-level function's docstring in this module's source file (read once)."""
     tree = ast.parse((PACKAGE_ROOT / "control_laws.py").read_text(encoding="utf-8"))
-    for node in tree.body:
-        if isinstance(node, ast.FunctionDef) and node.name == law.__name__:
-            return ast.get_docstring(node) or ""
-    return ""
+    return {
+        node.name: ast.get_docstring(node) or ""
+        for node in tree.body
+        if isinstance(node, ast.FunctionDef)
+    }
 
 
 def laws_table() -> str:

@@ -29,9 +29,14 @@ _S_SHIFTING = SubState.SHIFTING
 _REGEN = frozenset({Mode.BRAKING_LOW, Mode.BRAKING_MIDDLE, Mode.BRAKING_HIGH})
 
 
+def c1_open_ring_factor(c: CompiledCalibration) -> float:
+    """P/M (ring) speed per carrier speed with C1 open and the engine (sun) at rest."""
+    return (1.0 + c.beta) / c.beta
+
+
 def ring_factors(c: CompiledCalibration) -> dict[Mode, float]:
     """P/M speed per carrier speed in each mode with C2 locked (0 where the P/M is free)."""
-    c1_open = (1.0 + c.beta) / c.beta  # C1 open, engine (sun) at rest relative to the ring
+    c1_open = c1_open_ring_factor(c)
     factors = {mode: 0.0 for mode in Mode}  # not dict.fromkeys: mypyc fails on an Enum class
     for mode in (Mode.HYDRAULIC_DRIVE, Mode.DYNAMIC_HYDRAULIC_START, Mode.BRAKING_HIGH):
         factors[mode] = 1.0
@@ -52,7 +57,7 @@ class ShiftGate:
     def __init__(self, c: CompiledCalibration) -> None:
         self.gears = GearSelector(c)
         self._ring_factor = ring_factors(c)
-        self._c1_open_factor = (1.0 + c.beta) / c.beta
+        self._c1_open_factor = c1_open_ring_factor(c)
         self.reset()
 
     def reset(self) -> None:

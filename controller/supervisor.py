@@ -49,7 +49,7 @@ from controller.fuel_hold import OverrunHold
 from controller.guards import Timers
 from controller.hill_hold import HillHold
 from controller.launch import c0_launch
-from controller.machine import ModeModel, build_machine, guard_table
+from controller.machine import BRAKING, REGEN_TIERS, ModeModel, build_machine, guard_table
 from controller.modes import BrakingTier, Clutch, Mode, SubState
 from controller.output_guards import guard_outputs
 from controller.overrun import overrun_brake_nm
@@ -68,8 +68,8 @@ _M_STANDSTILL_HYDRAULIC_START = Mode.STANDSTILL_HYDRAULIC_START
 _S_ACTIVE = SubState.ACTIVE
 _S_LAUNCH = SubState.LAUNCH
 _T_NONE = BrakingTier.NONE
-_REGEN_TIERS = frozenset({Mode.BRAKING_LOW, Mode.BRAKING_MIDDLE, Mode.BRAKING_HIGH})
-_BRAKING = _REGEN_TIERS | {Mode.FRICTION_BRAKING}
+_REGEN_TIERS = frozenset(REGEN_TIERS)  # the mode table's groups, as sets
+_BRAKING = frozenset(BRAKING)
 _TIER = {
     Mode.BRAKING_LOW: BrakingTier.LOW,
     Mode.BRAKING_MIDDLE: BrakingTier.MIDDLE,
@@ -103,7 +103,7 @@ class SupervisoryController:
         self._seq = ClutchSequencer()
         self._sync = Synchronisers()
         self._starter = Starter(self.fault_policy)
-        self._overrun = OverrunHold()
+        self._fuel_hold = OverrunHold()
         self._shift = ShiftGate(calibration)
         self.gears = self._shift.gears
         self._fired: str | None = None
@@ -130,7 +130,7 @@ class SupervisoryController:
         self._seq.reset()
         self._sync.reset()
         self._starter.reset()
-        self._overrun.reset()
+        self._fuel_hold.reset()
         self._shift.reset()
         self._x = 0.0  # last commanded P/M displacement (the fault monitor's plausibility)
         self._last: CommandFrame | None = None  # last command (the hill hold's drive estimate)
@@ -204,7 +204,7 @@ class SupervisoryController:
             sync.step(c, f, d, o, seq.syncing, targets[2])
         CONTROL_LAWS[mode](f, c, d, o, seq, self._starter)
         # a brake tap does not stop a running engine (controller.fuel_hold)
-        if self._overrun.step(mode in _BRAKING, mode in _REGEN_TIERS, f, c):
+        if self._fuel_hold.step(mode in _BRAKING, mode in _REGEN_TIERS, f, c):
             o.fuel = True
         if targets[0] is _LAUNCH:
             self._launch(f, d, o, seq)
