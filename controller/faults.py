@@ -278,12 +278,13 @@ class FaultMonitor:
         """
         missing = out_of_range = changed = False
         if not isinstance(gear, int) or isinstance(gear, bool):
+            # The frame passed on must carry the int: the laws index ratio tables by it.
+            changed = True
             if isinstance(gear, float) and _is_finite(gear) and gear == int(gear):
                 gear = int(gear)
             else:
                 missing = True
                 gear = self._last_gear
-                changed = True
         if not 0 <= gear <= self._cal.n_gears:
             out_of_range = True
             gear = self._last_gear

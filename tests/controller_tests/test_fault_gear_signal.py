@@ -111,12 +111,6 @@ def test_a_gear_glitch_shorter_than_the_debounce_never_confirms() -> None:
     assert mon.confirmed == MISSING
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: FaultMonitor._sanitise_gear converts a whole float gear to int but does not "
-    "mark the frame changed, so the frame passed on keeps gear 2.0 and the controller's "
-    "DerivedSignals.update raises TypeError in CompiledCalibration.overall_ratio (tuple index)",
-)
 def test_a_whole_float_gear_reaches_the_control_laws_as_an_integer() -> None:
     mon = FaultMonitor(CAL)
     out = mon.step(_gear(2.0), 0.0)
