@@ -284,11 +284,15 @@ def sun_reaction_available(f: SensorFrame, c: CompiledCalibration, t: Timers) ->
 
 def ring_speed_allows_c1_open(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """With C1 open the engine comes to rest and the ring runs at (1 + beta) / beta x the carrier
-    speed: in top gear, where no upshift can bring it down (below top gear the regeneration gear
-    choice shifts up for the P/M), the C1-open tiers only while that stays within the P/M's speed
-    limit, with the gear choice's margin."""
-    if f.gear < c.n_gears:
-        return True
+    speed: the C1-open tiers only while that stays within the P/M's speed limit, with the gear
+    choice's margin, in the gear engaged. Until 7b665d2 only in top gear: below it the C1-open
+    tier was entered and the gear choice shifted up to make room for the P/M (Manhattan: 3 -> 4
+    at 38 km/h as braking began, 13 times), and the rest of the braking stayed in that gear
+    (regeneration does not downshift): below 30 km/h in 4th the high tier's P/M at full
+    displacement fell short of the demand, 1.14 MJ of friction in 49 s, where the DP brakes in
+    1st to 3rd. Without the upshift the braking begins with friction (or the high tier at z2)
+    until the P/M's speed allows C1 open: corrected fuel -0.9 % on Manhattan (59.76 -> 59.23
+    l/100 km), -1.0 % on HD-UDDS, -0.1 % on OCBC, CBD unchanged."""
     carrier = f.vehicle_speed_mps / c.wheel_radius_m * c.overall_ratio(f.gear)
     return carrier * (1.0 + c.beta) / c.beta <= c.pm_speed_margin * c.pm_max_speed_radps
 

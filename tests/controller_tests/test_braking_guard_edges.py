@@ -186,19 +186,17 @@ def test_ring_speed_allows_c1_open_in_top_gear_up_to_the_margin() -> None:
     assert _at(g.ring_speed_allows_c1_open, top, cals) == (False, True, True)
 
 
-def test_ring_speed_limits_only_top_gear() -> None:
-    # fast enough that the C1-open ring would over-speed the P/M in any gear
-    v = 1.5 * C.pm_speed_margin * C.pm_max_speed_radps * C.beta / (1.0 + C.beta)
-    v *= C.wheel_radius_m / C.overall_ratio(C.n_gears)
-    for gear in range(1, C.n_gears):  # below top gear an upshift brings the P/M down
-        assert g.ring_speed_allows_c1_open(
-            replace(BRAKING, gear=gear, vehicle_speed_mps=v), C, Timers()
-        )
-    assert not g.ring_speed_allows_c1_open(
-        replace(BRAKING, gear=C.n_gears, vehicle_speed_mps=v), C, Timers()
-    )
-    slow = replace(BRAKING, gear=C.n_gears, vehicle_speed_mps=1.0)
-    assert g.ring_speed_allows_c1_open(slow, C, Timers())
+@pytest.mark.parametrize("gear", range(1, C.n_gears + 1))
+def test_ring_speed_limits_c1_open_in_every_gear(gear: int) -> None:
+    # in the gear engaged, not only in top gear: below it the C1-open tier used to be entered
+    # and the gear choice shifted up to make room for the P/M (Manhattan, 3 -> 4 at 38 km/h as
+    # braking began), leaving the high tier short of P/M torque in 4th for the rest of the stop
+    ratio = C.overall_ratio(gear)
+    v_limit = C.pm_speed_margin * C.pm_max_speed_radps * C.beta / (1.0 + C.beta)
+    v_limit *= C.wheel_radius_m / ratio
+    for v, allowed in ((0.99 * v_limit, True), (1.01 * v_limit, False)):
+        frame = replace(BRAKING, gear=gear, vehicle_speed_mps=v)
+        assert g.ring_speed_allows_c1_open(frame, C, Timers()) is allowed
 
 
 def test_c1_relockable_at_the_c1_open_minimum_speed() -> None:
