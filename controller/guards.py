@@ -318,11 +318,23 @@ def z_reaches_z1(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
 
 
 def high_tier_wanted(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    """z at or above z2; or, where so calibrated, C1 still locked as braking begins fast enough."""
-    return _z(f, c) >= c.z2 or (
-        c.high_tier_while_c1_locked
-        and f.c1_locked
-        and f.vehicle_speed_mps >= c.high_tier_while_c1_locked_min_mps
+    """z at or above z2; or the C1-open tiers would over-speed the P/M in the gear engaged
+    (ring_speed_allows_c1_open); or, where so calibrated, C1 still locked as braking begins
+    fast enough.
+
+    The ring-speed case: braking that began at 38-40 km/h in 3rd below z2 (the pedal still
+    rising) had no C1-open tier and took friction only until the bus had slowed to 35 km/h
+    (Manhattan: 42 s, 0.77 MJ of friction); the high tier instead, the unfuelled engine's drag
+    and the P/M: corrected fuel -0.9 % on Manhattan (59.23 -> 58.68 l/100 km), -0.6 % on
+    HD-UDDS, -0.4 % on OCBC."""
+    return (
+        _z(f, c) >= c.z2
+        or not ring_speed_allows_c1_open(f, c, t)
+        or (
+            c.high_tier_while_c1_locked
+            and f.c1_locked
+            and f.vehicle_speed_mps >= c.high_tier_while_c1_locked_min_mps
+        )
     )
 
 

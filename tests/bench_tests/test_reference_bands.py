@@ -32,10 +32,16 @@ COUNT_BAND_MIN = 3
 # 12's first integration): cbd 46.41 %, 15/3/17, 14 starts; manhattan 50.50 %, 58/37/47, 43;
 # ocbc 40.45 %, 103/52/74, 72. (With the neutral refusal of hydraulic_demand_ok, taken out
 # again at 63b1827, Manhattan had 35 starts and OCBC 54.)
+# Re-centred for issue 13's braking rules (i16d: the C1-open tiers only where the P/M's speed
+# allows them in the gear engaged, no upshift to make room; the high tier below z2 where they
+# do not): C1 is opened and locked again far less often (Manhattan 41 -> 13 C1 engagements,
+# OCBC 51 -> 32), regen recovery up (Manhattan 50.33 -> 52.95 %, OCBC 40.06 -> 41.54 %); CBD
+# unchanged. Measured with the same command at i16d; before, at 7b665d2 (63b1827's centres):
+# cbd 45.73 %, 15/3/17, 14; manhattan 50.33 %, 57/41/47, 43; ocbc 40.06 %, 101/51/76, 70.
 CENTRES = {
     "cbd": (45.73, {"c0": 15, "c1": 3, "c2": 17}, 14),
-    "manhattan": (50.33, {"c0": 57, "c1": 41, "c2": 47}, 43),
-    "ocbc": (40.06, {"c0": 101, "c1": 51, "c2": 76}, 70),
+    "manhattan": (52.95, {"c0": 55, "c1": 13, "c2": 45}, 38),
+    "ocbc": (41.54, {"c0": 97, "c1": 32, "c2": 76}, 71),
 }
 
 

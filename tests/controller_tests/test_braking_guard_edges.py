@@ -281,6 +281,18 @@ def test_high_tier_wanted_at_z2() -> None:
         assert _at(g.high_tier_wanted, f, _around("z2", Z0)) == (True, True, False)
 
 
+@pytest.mark.parametrize("gear", range(1, C.n_gears + 1))
+def test_high_tier_wanted_below_z2_where_the_c1_open_ring_would_over_speed(gear: int) -> None:
+    # z far below z2: the high tier only where no C1-open tier may be entered for the P/M's
+    # speed (braking began with friction alone there: Manhattan 42 s, 0.77 MJ at 38-40 km/h)
+    c = replace(C, z2=2.0 * Z0)
+    v_limit = C.pm_speed_margin * C.pm_max_speed_radps * C.beta / (1.0 + C.beta)
+    v_limit *= C.wheel_radius_m / C.overall_ratio(gear)
+    for v, wanted in ((0.99 * v_limit, False), (1.01 * v_limit, True)):
+        frame = replace(BRAKING, gear=gear, vehicle_speed_mps=v)
+        assert g.high_tier_wanted(frame, c, Timers()) is wanted
+
+
 def test_high_tier_while_c1_locked_from_its_speed_floor() -> None:
     v = BRAKING.vehicle_speed_mps
     c = replace(C, high_tier_while_c1_locked=True, z2=2.0 * Z0)  # z far below z2
