@@ -34,7 +34,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from operator import attrgetter, itemgetter
+from operator import attrgetter
 from typing import Any, Protocol
 
 import numpy as np
@@ -203,7 +203,7 @@ def run_closed_loop(
     getters = _record_getters(measurement_fields, truth_fields, diag_fields)
     rows = _LogRows.allocate(n, getters, n_truth=len(truth_fields))
     t0 = time.perf_counter()
-    first_diag = _run_ticks(
+    first_diag, diag_ticks = _run_ticks(
         trace,
         grade,
         plant,
@@ -224,6 +224,7 @@ def run_closed_loop(
         rows,
         getters,
         first_diag,
+        diag_ticks,
         truth_fields=truth_fields,
         mode_enum=mode_enum,
         units=dict(units or {}),
@@ -238,11 +239,9 @@ def run_closed_loop(
 class _RecordGetters:
     """What the loop reads from each record, as ``attrgetter``s over fixed field lists."""
 
-    meas_get: Callable[[Any], tuple[Any, ...]]  # Measurements -> the sensor frame's fields
+    meas_all: Callable[[Any], tuple[Any, ...]]  # Measurements -> every field, in field order
     extra_meas: tuple[str, ...]  # Measurements fields logged as truth ``meas_<name>``
-    extra_get: Callable[[Any], tuple[Any, ...]] | None  # Measurements -> those, or None
     cmd_to_inputs: Callable[[Any], tuple[Any, ...]]  # CommandFrame -> PlantInputs but grade
-    cmd_get: Callable[[Any], tuple[Any, ...]]  # CommandFrame -> every field, in field order
     diag_fields: tuple[str, ...]
     diag_get: Callable[[Any], tuple[Any, ...]]  # diagnostics record -> diag_fields
 
@@ -250,68 +249,91 @@ class _RecordGetters:
 def _record_getters(
     measurement_fields: Sequence[str], truth_fields: Sequence[str], diag_fields: Sequence[str]
 ) -> _RecordGetters:
-    meas_get = attrgetter(*MEASURED_SENSOR_FIELDS)
     extra_meas = tuple(
         f for f in measurement_fields if f not in MEASURED_SENSOR_FIELDS and f not in truth_fields
     )
-    extra_get: Callable[[Any], tuple[Any, ...]] | None = None
-    if len(extra_meas) > 1:
-        extra_get = attrgetter(*extra_meas)
-    elif extra_meas:
-        one = attrgetter(extra_meas[0])
-
-        def extra_get(m: Any) -> tuple[Any, ...]:
-            return (one(m),)
-
     plant_order = [f for f in PLANT_INPUT_FIELDS if f != "grade_rad"]
     plant_from_cmd = {v: k for k, v in COMMAND_TO_PLANT.items()}
     cmd_to_inputs = attrgetter(*(plant_from_cmd[f] for f in plant_order))
     if PLANT_INPUT_FIELDS[-1] != "grade_rad":  # pragma: no cover - layout guard
         raise RuntimeError("PlantInputs layout changed: grade_rad must be its last field")
-    cmd_get = attrgetter(*COMMAND_FIELDS)
     diag_fields = tuple(diag_fields)
     if len(diag_fields) < 2:  # attrgetter of one name returns a bare value, not a tuple
         raise ValueError("log at least two diagnostics fields")
     diag_get = attrgetter(*diag_fields)
     return _RecordGetters(
-        meas_get, extra_meas, extra_get, cmd_to_inputs, cmd_get, diag_fields, diag_get
+        attrgetter(*MEASUREMENT_FIELDS), extra_meas, cmd_to_inputs, diag_fields, diag_get
     )
+
+
+# The plant's log row (one array for the whole run): the truth record, then the measurements
+# (Measurements field order), then the inputs of the step that leaves the row's tick
+# (PlantInputs field order), every value a float (bools 1.0 / 0.0). The sensor frame's
+# measured channels, the extra measurements and the commands (the plant's inputs, mapped back
+# through COMMAND_TO_PLANT) are column views of it. A compiled plant writes it itself
+# (plant.fast.FastPlant.row_stepper); for any other plant the loop packs each row.
+MEASUREMENT_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Measurements))
+# SensorFrame's measured fields as positions in a Measurements tuple, spelt out below in the
+# loop (a frame is built from them every tick, with no tuple or star-call in between)
+_SENSOR_FROM_MEAS: tuple[int, ...] = tuple(
+    MEASUREMENT_FIELDS.index(n) for n in MEASURED_SENSOR_FIELDS
+)
+if _SENSOR_FROM_MEAS != (0, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16):
+    raise ImportError("SensorFrame or Measurements layout changed: update _run_ticks' frame")
+_PLANT_INPUTS_ORDER: tuple[str, ...] = (
+    "throttle",
+    "engine_start_request",
+    "fuel_enable",
+    "c0_capacity_cmd",
+    "c1_capacity_cmd",
+    "c2_capacity_cmd",
+    "pm_displacement_cmd",
+    "friction_brake_torque_nm",
+    "requested_gear",
+)
+if tuple(COMMAND_TO_PLANT[c] for c in _PLANT_INPUTS_ORDER) != PLANT_INPUT_FIELDS[:-1]:
+    raise ImportError("PlantInputs or COMMAND_TO_PLANT changed: update _run_ticks' step call")
 
 
 @dataclass(frozen=True)
 class _LogRows:
-    """One preallocated row array per logged group, filled by the loop one row per tick.
+    """The row arrays the loop fills, one row per tick, while the values are fresh in the cache.
 
-    Every tick's rows are packed straight into them while their values are fresh in the cache:
-    struct's native "d" / "q" copy each float's bits (and each int's value) as they are, about
-    0.2 us for a sensor row. Keeping the rows as tuples of Python objects instead costs their
-    conversion at the end (numpy on 100k scattered tuples) and freeing them all, and
-    ``truth[k] = row`` alone takes 1.0 us (numpy first inspects the tuple as a nested sequence)
-    against 0.5 us packed.
+    ``plant`` holds the plant's row (truth | measurements | inputs, see above), written by the
+    compiled plant's step itself or packed by ``struct`` (native "d": each float's bits as they
+    are); ``pedals`` the driver's pedals, force and integrator; ``diagnostics`` the records'
+    fields, packed only on the ticks the record changes (the loop notes which) and filled
+    forward at assembly. Keeping rows as tuples of Python objects instead costs their
+    conversion at the end (numpy on 100k scattered tuples) and freeing them all.
     """
 
-    sensor: _RowArray  # key_on is constant: logged once, at assembly
-    command: _RowArray
+    plant: _RowArray
+    pedals: _RowArray  # accel_pedal, brake_pedal, force_n, integrator_n
     diagnostics: _RowArray  # IntEnums are ints: names come at assembly
-    truth: _RowArray
-    extra: _RowArray
-    driver: _RowArray  # force and integrator; the target speed and grade are the trace's
+    n_truth: int
 
     @classmethod
     def allocate(cls, n: int, getters: _RecordGetters, *, n_truth: int) -> _LogRows:
+        width = n_truth + len(MEASUREMENT_FIELDS) + len(PLANT_INPUT_FIELDS)
         return cls(
-            sensor=_RowArray(n, len(SENSOR_FIELDS) - 1),
-            command=_RowArray(n, len(COMMAND_FIELDS)),
+            plant=_RowArray(n, width),
+            pedals=_RowArray(n, 4),
             diagnostics=_RowArray(n, len(getters.diag_fields), "q"),
-            truth=_RowArray(n, n_truth),
-            extra=_RowArray(n, len(getters.extra_meas)),
-            driver=_RowArray(n, 2),
+            n_truth=n_truth,
         )
+
+    def meas_column(self, name: str) -> np.ndarray:
+        return self.plant.array[:, self.n_truth + MEASUREMENT_FIELDS.index(name)]
+
+    def inputs_column(self, name: str) -> np.ndarray:
+        j = self.n_truth + len(MEASUREMENT_FIELDS) + PLANT_INPUT_FIELDS.index(name)
+        return self.plant.array[:, j]
 
     def release(self) -> None:
         """Free every array's byte view (the loop is done with them)."""
-        for group in dataclasses.fields(self):
-            getattr(self, group.name).release()
+        self.plant.release()
+        self.pedals.release()
+        self.diagnostics.release()
 
 
 def _run_ticks(
@@ -328,46 +350,55 @@ def _run_ticks(
     key_on: bool,
     progress: Callable[[int, int], None] | None,
     progress_every: int,
-) -> Any:
+) -> tuple[Any, list[int]]:
     """The tick loop itself (module docstring, steps 1 to 5), filling ``rows`` and releasing
-    their views whatever happens; returns the first diagnostics record. Everything the loop
-    touches is a local: a bound method, a getter or a packer each."""
+    their views whatever happens; returns the first diagnostics record and the ticks at which
+    a new one was logged. Everything the loop touches is a local: a bound method, a getter
+    or a packer each."""
     n = trace.n_ticks
     dt = trace.dt_s
-    meas_get = getters.meas_get
-    extra_get = getters.extra_get
+    meas_all = getters.meas_all
     cmd_to_inputs = getters.cmd_to_inputs
-    cmd_get = getters.cmd_get
     diag_get = getters.diag_get
-    s_pack, s_buf, s_w = rows.sensor.packer()
-    c_pack, c_buf, c_w = rows.command.packer()
+    w_pack, w_buf, w_w = rows.plant.packer()
+    r_pack, r_buf, r_w = rows.pedals.packer()
     d_pack, d_buf, d_w = rows.diagnostics.packer()
-    t_pack, t_buf, t_w = rows.truth.packer()
-    x_pack, x_buf, x_w = rows.extra.packer()
-    r_pack, r_buf, r_w = rows.driver.packer()
+    w_arr = rows.plant.array
+    # the inputs' part of a plant row, for the last tick (logged, not stepped)
+    inputs_at = 8 * (rows.n_truth + len(MEASUREMENT_FIELDS))
+    i_pack = struct.Struct(f"{len(PLANT_INPUT_FIELDS)}d").pack_into
 
-    drv_step = driver.step
     ctl_step = controller.step
     plant_step = plant.step
     truth_row = plant.truth_row
-    t_arr = rows.truth.array
-    # A compiled plant (plant.fast.FastPlant) steps and writes the next tick's truth record
-    # straight into the log's row in one call, on the input values, and answers with the
-    # measurement values: no PlantInputs, Measurements or truth tuple per tick. Its answers
-    # are tuples in Measurements field order, read by index instead of by name.
-    step_logged: Callable[..., tuple[Any, ...]] | None = getattr(plant, "step_logged", None)
-    m = initial_measurements
-    if step_logged is not None:
-        meas_get, extra_get, m = _tuple_getters(getters, initial_measurements)
-        plant.truth_into(t_arr, 0)  # type: ignore[attr-defined]
-    # Positional construction from getter tuples (layouts checked in _record_getters, at import).
+    # A compiled plant (plant.fast.FastPlant) steps and writes its log row in one call and
+    # answers with the measurement values as a tuple in Measurements field order: no
+    # PlantInputs, Measurements or truth tuple per tick. Any other plant: rows packed here.
+    row_stepper: Callable[..., Any] | None = getattr(plant, "row_stepper", None)
+    kstep: Callable[..., tuple[Any, ...]] | None = None
+    refused: Callable[..., None] | None = None
+    m: tuple[Any, ...] = meas_all(initial_measurements)
+    if row_stepper is not None:
+        kstep, refused = row_stepper(w_arr)
+        plant.state_into(w_arr, 0)  # type: ignore[attr-defined]
+    # Positional construction (layouts checked at import).
     SF = fast_constructor(SensorFrame)
     PI = fast_constructor(PlantInputs)
     first_diag: Any = None
+    last_diag: Any = None
+    diag_ticks: list[int] = []
 
     cmd: Any = None
-    cmd_t: tuple[Any, ...] = ()
-    diag_t: tuple[Any, ...] = ()
+    # the held commands, in PlantInputs order (the step's arguments)
+    throttle: Any = 0.0
+    start: Any = False
+    fuel: Any = False
+    c0: Any = 0.0
+    c1: Any = 0.0
+    c2: Any = 0.0
+    x: Any = 0.0
+    fb: Any = 0.0
+    gear: Any = 0
     in_t: tuple[Any, ...] = ()
     inputs: PlantInputs | None = None
     # The loop keeps no Python objects per tick (rows are packed), so the cyclic garbage
@@ -379,34 +410,80 @@ def _run_ticks(
     k = 0
     try:
         for k in range(n):
-            mv = meas_get(m)
-            acc, brk = drv_step(k, mv[0])
+            acc, brk = driver.step(k, m[0])
             if k % controller_every == 0:
-                frame = SF(acc, brk, *mv, key_on)
+                frame = SF(
+                    acc,
+                    brk,
+                    m[0],
+                    m[2],
+                    m[3],
+                    m[4],
+                    m[5],
+                    m[6],
+                    m[7],
+                    m[9],
+                    m[10],
+                    m[11],
+                    m[12],
+                    m[13],
+                    m[14],
+                    m[15],
+                    m[16],
+                    key_on,
+                )
                 cmd, diag = ctl_step(frame)
-                cmd_t = cmd_get(cmd)
-                if first_diag is None:
-                    first_diag = diag
-                diag_t = diag_get(diag)  # IntEnums are ints: converted once, at the end
-                in_t = cmd_to_inputs(cmd)
-                if step_logged is None:
+                if diag is not last_diag:
+                    if first_diag is None:
+                        first_diag = diag
+                    last_diag = diag
+                    d_pack(d_buf, k * d_w, *diag_get(diag))  # IntEnums are ints
+                    diag_ticks.append(k)
+                if kstep is None:
+                    in_t = cmd_to_inputs(cmd)
                     inputs = PI(*in_t, grade[k])
-            elif step_logged is None and grade[k] != grade[k - 1]:
+                else:
+                    throttle = cmd.throttle
+                    start = cmd.engine_start_request
+                    fuel = cmd.fuel_enable
+                    c0 = cmd.c0_capacity_cmd
+                    c1 = cmd.c1_capacity_cmd
+                    c2 = cmd.c2_capacity_cmd
+                    x = cmd.pm_displacement_cmd
+                    fb = cmd.friction_brake_torque_nm
+                    gear = cmd.requested_gear
+            elif kstep is None and grade[k] != grade[k - 1]:
                 inputs = PI(*in_t, grade[k])
-            s_pack(s_buf, k * s_w, acc, brk, *mv)
-            c_pack(c_buf, k * c_w, *cmd_t)
-            d_pack(d_buf, k * d_w, *diag_t)
-            if extra_get is not None:
-                x_pack(x_buf, k * x_w, *extra_get(m))
-            r_pack(r_buf, k * r_w, driver.force_n, driver.integrator_n)
-            if step_logged is not None:
-                # truth row k was written with the step that led to it (row 0 before the loop)
+            r_pack(r_buf, k * r_w, acc, brk, driver.force_n, driver.integrator_n)
+            if kstep is not None:
+                # row k's truth and measurements were written with the step that led to it
+                # (row 0 before the loop); this step writes row k's inputs and row k + 1
                 if k + 1 < n:
-                    m = step_logged(t_arr, k + 1, *in_t, grade[k], dt)
+                    try:
+                        m = kstep(k, throttle, start, fuel, c0, c1, c2, x, fb, gear, grade[k], dt)
+                    except ValueError:
+                        if refused is not None:  # raises the plant's worded error
+                            refused(k, throttle, start, fuel, c0, c1, c2, x, fb, gear, grade[k], dt)
+                        raise
+                else:
+                    i_pack(
+                        w_buf,
+                        k * w_w + inputs_at,
+                        throttle,
+                        start,
+                        fuel,
+                        c0,
+                        c1,
+                        c2,
+                        x,
+                        fb,
+                        gear,
+                        grade[k],
+                    )
             else:
-                t_pack(t_buf, k * t_w, *truth_row())
+                w_pack(w_buf, k * w_w, *truth_row(), *m, *in_t, grade[k])
                 if k + 1 < n:
-                    m = plant_step(inputs, dt)  # type: ignore[arg-type]
+                    m = meas_all(plant_step(inputs, dt))  # type: ignore[arg-type]
             if progress is not None and k % progress_every == 0:
                 progress(k, n)
     except Exception as exc:
@@ -415,27 +492,7 @@ def _run_ticks(
         rows.release()
         if gc_was_enabled:
             gc.enable()
-    return first_diag
-
-
-def _tuple_getters(
-    getters: _RecordGetters, initial_measurements: Any
-) -> tuple[Callable[[Any], tuple[Any, ...]], Callable[[Any], tuple[Any, ...]] | None, Any]:
-    """Getters by index for measurements answered as tuples in Measurements field order,
-    and the initial measurements as such a tuple."""
-    order = tuple(f.name for f in dataclasses.fields(Measurements))
-    at = {name: i for i, name in enumerate(order)}
-    meas_get = itemgetter(*(at[f] for f in MEASURED_SENSOR_FIELDS))
-    extra_get: Callable[[Any], tuple[Any, ...]] | None = None
-    if len(getters.extra_meas) > 1:
-        extra_get = itemgetter(*(at[f] for f in getters.extra_meas))
-    elif getters.extra_meas:
-        one = at[getters.extra_meas[0]]
-
-        def extra_get(m: Any) -> tuple[Any, ...]:
-            return (m[one],)
-
-    return meas_get, extra_get, attrgetter(*order)(initial_measurements)
+    return first_diag, diag_ticks
 
 
 def _assemble_log(
@@ -444,6 +501,7 @@ def _assemble_log(
     rows: _LogRows,
     getters: _RecordGetters,
     first_diag: Any,
+    diag_ticks: list[int],
     *,
     truth_fields: Sequence[str],
     mode_enum: type[IntEnum] | None,
@@ -451,30 +509,38 @@ def _assemble_log(
     key_on: bool,
     meta: dict[str, str] | None,
 ) -> RunLog:
-    """The RunLog of the filled rows: channels are column views of one array per group (no
+    """The RunLog of the filled rows: channels are column views of the row arrays (no
     per-column copies); enumerations get their member names as value names."""
     n = trace.n_ticks
     log = RunLog(dt_s=trace.dt_s, tick=np.arange(n, dtype=np.int64), meta=dict(meta or {}))
-    _add_group(log, "sensor", [*SENSOR_FIELDS[:-1]], rows.sensor.array, SensorFrame)
+    pedals = rows.pedals.array
+    sensor = {"accel_pedal": pedals[:, 0], "brake_pedal": pedals[:, 1]}
+    sensor.update({name: rows.meas_column(name) for name in MEASURED_SENSOR_FIELDS})
+    _add_group(log, "sensor", [(name, sensor[name]) for name in SENSOR_FIELDS[:-1]], SensorFrame)
     log.add(Channel("sensor", "key_on", "", np.full(n, key_on, dtype=np.bool_), kind="bool"))
-    _add_group(log, "command", list(COMMAND_FIELDS), rows.command.array, CommandFrame)
+    command = [(name, rows.inputs_column(COMMAND_TO_PLANT[name])) for name in COMMAND_FIELDS]
+    _add_group(log, "command", command, CommandFrame)
     diag = rows.diagnostics.array
+    if n:  # each tick's row is the last one logged at or before it
+        at = np.zeros(n, dtype=np.int64)
+        at[diag_ticks] = diag_ticks
+        diag = diag[np.maximum.accumulate(at)]
     for j, name in enumerate(getters.diag_fields):
         enum = mode_enum if name == "mode" and mode_enum is not None else None
         if enum is None and first_diag is not None:
             enum = _enum_type(getattr(first_diag, name))
         names = {int(v): v.name for v in enum} if enum is not None else None
         log.add(Channel("diag", name, "", diag[:, j], kind="int", value_names=names))
+    plant_rows = rows.plant.array
     for j, name in enumerate(truth_fields):
-        log.add(Channel("truth", name, units.get(name) or unit_of(name), rows.truth.array[:, j]))
-    for j, name in enumerate(getters.extra_meas):
-        log.add(Channel("truth", f"meas_{name}", unit_of(name), rows.extra.array[:, j]))
-    dr = rows.driver.array
+        log.add(Channel("truth", name, units.get(name) or unit_of(name), plant_rows[:, j]))
+    for name in getters.extra_meas:
+        log.add(Channel("truth", f"meas_{name}", unit_of(name), rows.meas_column(name)))
     driver_cols = (
         np.array(trace.speed_mps[:n], dtype=np.float64),
         np.array(grade[:n], dtype=np.float64),
-        dr[:, 0],
-        dr[:, 1],
+        pedals[:, 2],
+        pedals[:, 3],
     )
     for (name, unit), values in zip(DRIVER_FIELDS, driver_cols, strict=True):
         log.add(Channel("driver", name, unit, values))
@@ -507,11 +573,12 @@ def _enum_type(value: object) -> type[IntEnum] | None:
     return t if issubclass(t, IntEnum) else None
 
 
-def _add_group(log: RunLog, group: Group, names: list[str], arr: np.ndarray, record: type) -> None:
+def _add_group(
+    log: RunLog, group: Group, columns: list[tuple[str, np.ndarray]], record: type
+) -> None:
     types = {f.name: f.type for f in dataclasses.fields(record)}
-    for j, name in enumerate(names):
+    for name, col in columns:
         kind = _kind_of(types[name])
-        col = arr[:, j]
         values: np.ndarray
         if kind == "bool":
             values = col.astype(np.bool_)

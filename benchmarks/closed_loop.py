@@ -108,11 +108,16 @@ def _timed_run(setup: object) -> tuple[object, dict[str, float]]:
     pc = time.perf_counter
 
     class TimedPlant(orig_plant):  # type: ignore[misc, valid-type]
-        def step_logged(self, *args):  # type: ignore[no-untyped-def]
-            t = pc()
-            r = super().step_logged(*args)
-            acc["plant.step + truth"] += pc() - t
-            return r
+        def row_stepper(self, out):  # type: ignore[no-untyped-def]
+            kernel, refused = super().row_stepper(out)
+
+            def timed(*args):  # type: ignore[no-untyped-def]
+                t = pc()
+                r = kernel(*args)
+                acc["plant.step + truth"] += pc() - t
+                return r
+
+            return timed, refused
 
     class TimedController:
         """The controller with its step timed; a wrapper, not a subclass (the compiled build

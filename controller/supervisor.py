@@ -221,13 +221,15 @@ class SupervisoryController:
         self._x = command.pm_displacement_cmd
         self._last = command
 
-        # diagnostics: the last record again while nothing in it changed
+        # diagnostics: the last record again while nothing in it changed (compared by value:
+        # the compiled build reads the record's int fields as plain ints, so an identity test
+        # against the enum members would never hold there and rebuild the record every tick)
         diag = self._diag
         sub = o.sub
         if (
             diag is None
-            or diag.mode is not mode
-            or diag.sub_state is not sub
+            or diag.mode != mode
+            or diag.sub_state != sub
             or diag.fault_codes != active
             or diag.fault_memory != policy.memory
         ):

@@ -18,6 +18,7 @@ The kernel is compiled on first use and cached on disk next to the module (numba
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -200,6 +201,74 @@ class FastPlant(Plant):
             )
             self._refused(inputs, dt_s)
             raise  # pragma: no cover - the reference raises whatever the kernel refused
+
+    def row_stepper(
+        self, out: np.ndarray
+    ) -> tuple[Callable[..., tuple[Any, ...]], Callable[..., None]]:
+        """The step of a closed loop that logs into ``out``, an (n, ``kernel.N_LOG``)
+        C-contiguous float array, as ``(step, refused)``.
+
+        ``step(k, *PlantInputs fields in order, dt_s)`` steps
+        from tick ``k`` to ``k + 1``, writes the step's inputs into row ``k`` and the truth
+        record and the measurements after it into row ``k + 1`` (:func:`plant.kernel.step_row`),
+        and returns the Measurements fields as a tuple, in their order. When it raises
+        ValueError (bad input, refused before anything changed), ``refused`` called with the
+        same arguments raises the reference's worded error, as :meth:`step` does.
+
+        The compiled kernel is called through its entry point for this signature, with the
+        state arrays bound: numba's dispatcher would otherwise work out the types of all 19
+        arguments again on every call (about half the cost of a step). Valid until the next
+        :meth:`reset`."""
+        if out.dtype != np.float64 or out.ndim != 2 or out.shape[1] != kn.N_LOG:
+            raise ValueError(f"row_stepper: an (n, {kn.N_LOG}) float64 array expected")
+        if not out.flags.c_contiguous or not out.flags.writeable:
+            raise ValueError("row_stepper: the log array must be C-contiguous and writeable")
+        if not self._in_arrays:
+            self._pack()
+        state = (self._sf, self._si, self._cf, self._rows_a, self._modes_a, self._em, out)
+        # the kernel's types for these arguments (the values are examples: only types count)
+        example = (*state, 0, 0.0, False, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.01)
+        disp = kn.step_row
+        entry = disp.compile(tuple(disp.typeof_pyval(a) for a in example))
+        kernel = functools.partial(entry, *state)
+
+        def refused(
+            k: int,
+            throttle: float,
+            starter_on: bool,
+            fuel_enable: bool,
+            c0_cmd: float,
+            c1_cmd: float,
+            c2_cmd: float,
+            displacement_cmd: float,
+            friction_brake_torque_nm: float,
+            gear_request: int,
+            grade_rad: float,
+            dt_s: float,
+        ) -> None:
+            inputs = PlantInputs(
+                throttle,
+                starter_on,
+                fuel_enable,
+                c0_cmd,
+                c1_cmd,
+                c2_cmd,
+                displacement_cmd,
+                friction_brake_torque_nm,
+                gear_request,
+                grade_rad,
+            )
+            self._refused(inputs, dt_s)
+            raise ValueError("FastPlant: input refused")  # pragma: no cover - _refused raises
+
+        return kernel, refused
+
+    def state_into(self, out: np.ndarray, k: int) -> None:
+        """The truth record and the measurements of the present state into row ``k`` of a
+        :meth:`row_stepper` log array."""
+        if not self._in_arrays:
+            self._pack()
+        kn.state_into(self._sf, self._si, self._cf, out, k)
 
     def truth_row(self) -> tuple[float, ...]:
         if not self._in_arrays:

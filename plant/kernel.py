@@ -1164,3 +1164,104 @@ def step_logged(
     )
     truth_into(sf, si, cf, out, k)
     return m
+
+
+# A log row of the closed loop (bench.closed_loop): the truth record, the measurements and the
+# inputs of the step that leaves the row's tick, as floats (bools 1.0 / 0.0, the gears whole).
+N_MEAS = 17  # Measurements fields
+N_INPUTS = 10  # PlantInputs fields
+LOG_MEAS = N_TRUTH  # first column of the measurements
+LOG_INPUTS = N_TRUTH + N_MEAS  # first column of the inputs
+N_LOG = N_TRUTH + N_MEAS + N_INPUTS
+
+
+@njit(cache=True)
+def _meas_into(m: MeasurementValues, out: np.ndarray, k: int) -> None:
+    o = out[k]
+    j = LOG_MEAS
+    o[j] = m[0]
+    o[j + 1] = m[1]
+    o[j + 2] = m[2]
+    o[j + 3] = m[3]
+    o[j + 4] = m[4]
+    o[j + 5] = m[5]
+    o[j + 6] = m[6]
+    o[j + 7] = m[7]
+    o[j + 8] = m[8]
+    o[j + 9] = m[9]
+    o[j + 10] = m[10]
+    o[j + 11] = m[11]
+    o[j + 12] = 1.0 if m[12] else 0.0
+    o[j + 13] = 1.0 if m[13] else 0.0
+    o[j + 14] = 1.0 if m[14] else 0.0
+    o[j + 15] = 1.0 if m[15] else 0.0
+    o[j + 16] = float(m[16])
+
+
+@njit(cache=True)
+def state_into(sf: np.ndarray, si: np.ndarray, cf: np.ndarray, out: np.ndarray, k: int) -> None:
+    """The truth record and the measurements of the present state into log row ``k``."""
+    truth_into(sf, si, cf, out, k)
+    _meas_into(measure(sf, si, cf), out, k)
+
+
+@njit(cache=True)
+def step_row(
+    sf: np.ndarray,
+    si: np.ndarray,
+    cf: np.ndarray,
+    rows: np.ndarray,
+    modes: np.ndarray,
+    em: np.ndarray,
+    out: np.ndarray,
+    k: int,
+    throttle: float,
+    starter_on: bool,
+    fuel_enable: bool,
+    c0_cmd: float,
+    c1_cmd: float,
+    c2_cmd: float,
+    xc: float,
+    bc: float,
+    req: int,
+    grade: float,
+    dt_s: float,
+) -> MeasurementValues:
+    """:func:`step` from tick ``k`` to ``k + 1`` logged into the rows of ``out`` (N_LOG wide):
+    its inputs into row ``k``, the truth record and the measurements after it into row
+    ``k + 1``. Returns the Measurements fields, as :func:`step`; on bad input it raises
+    before it writes anything."""
+    m = step(
+        sf,
+        si,
+        cf,
+        rows,
+        modes,
+        em,
+        throttle,
+        starter_on,
+        fuel_enable,
+        c0_cmd,
+        c1_cmd,
+        c2_cmd,
+        xc,
+        bc,
+        req,
+        grade,
+        dt_s,
+    )
+    o = out[k]
+    j = LOG_INPUTS
+    o[j] = throttle
+    o[j + 1] = 1.0 if starter_on else 0.0
+    o[j + 2] = 1.0 if fuel_enable else 0.0
+    o[j + 3] = c0_cmd
+    o[j + 4] = c1_cmd
+    o[j + 5] = c2_cmd
+    o[j + 6] = xc
+    o[j + 7] = bc
+    o[j + 8] = float(req)
+    o[j + 9] = grade
+    truth_into(sf, si, cf, out, k + 1)
+    _meas_into(m, out, k + 1)
+    return m
