@@ -1,6 +1,6 @@
 """hhb's closed-loop real-time factor against FASTSim 3.1's, Manhattan at 10 ms, in one run.
 
-    ./run python benchmarks/vs_fastsim.py --fastsim-python VENV/bin/python [--rounds 3]
+    ./run python benchmarks/vs_fastsim.py --fastsim-python VENV/bin/python [--rounds 9]
 
 hhb: ``benchmarks/closed_loop.py``'s measurement (the full loop: driver, controller, plant,
 logging; the hybrid run only, no baseline, no file output), the median of ``--repeat`` runs.
@@ -8,14 +8,17 @@ FASTSim: ``../shared/tools/fastsim_anchor.py --dt 0.01 --no-history`` in the sep
 whose python ``--fastsim-python`` names (FASTSim is not a dependency of hhb), the median of its
 own ``--fastsim-runs`` runs after a warm-up.
 
-The two alternate, FASTSim, hhb, FASTSim, hhb, ..., FASTSim, over ``--rounds`` rounds, and each
-round's ratio compares hhb with the mean of the FASTSim measurements just before and just after
-it. The ratio reported is the median of the rounds' ratios. Why rounds: on the shared machines
-here the speed a process gets changes by up to 2x within seconds, with the load average below
-1 (FASTSim alone measured 688 and 874, or 1231 and 690, before and after one hhb measurement).
-A single before/after pair then decides the ratio by chance, and the median over rounds that
-each carry their own reference does not. Each round's figures are printed. Issue 14's target:
-ratio >= 0.5 (the project's goal 1.0).
+The two alternate, FASTSim, hhb, FASTSim, hhb, ..., FASTSim, over ``--rounds`` rounds (9), and
+each round's ratio compares hhb with the mean of the FASTSim measurements just before and just
+after it. The ratio reported is the median of the rounds' ratios. Why many short rounds: on the
+shared machines here the speed a process gets changes by up to 2x within seconds, with the load
+average below 1 (FASTSim alone measured 688 and 874, or 1231 and 690, before and after one hhb
+measurement). A single before/after pair then decides the ratio by chance; with one hhb run a
+round (``--repeat 1``, about a second) each hhb measurement sits between its two FASTSim
+references, and the median over rounds that each carry their own reference discards the rounds
+a phase change split. One hhb run before the rounds warms its caches (numba's kernels, the
+compiled build's imports) and is not counted. Each round's figures are printed, and the medians
+of each program's real-time factors. Issue 14's target: ratio >= 0.5 (the project's goal 1.0).
 """
 
 from __future__ import annotations
@@ -71,8 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fastsim-python", required=True, help="python of a venv with fastsim==3.1.0")
     ap.add_argument("--cycle", default=str(MANHATTAN), help="cycle CSV (time_s, speed_kmh)")
-    ap.add_argument("--repeat", type=int, default=3, help="hhb runs a round; their median")
-    ap.add_argument("--rounds", type=int, default=3, help="rounds; the median ratio is reported")
+    ap.add_argument("--repeat", type=int, default=1, help="hhb runs a round; their median")
+    ap.add_argument("--rounds", type=int, default=9, help="rounds; the median ratio is reported")
     ap.add_argument("--fastsim-runs", type=int, default=3, help="FASTSim runs per measurement")
     args = ap.parse_args(argv)
     py = Path(args.fastsim_python)
@@ -103,12 +106,12 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         fs_cycle = Path(tmp) / cycle.name
         fastsim_csv(cycle, fs_cycle)
+        hhb_cycle = cycles.resolve_cycle(str(cycle), warn=False)
+        measure(hhb_cycle, 0.01, "baseline", 1)  # warm-up, not counted
         fs_runs = [run_fastsim(str(py), fs_cycle, args.fastsim_runs)]
         hhb_runs = []
-        for _ in range(args.rounds):
-            hhb_runs.append(
-                measure(cycles.resolve_cycle(str(cycle), warn=False), 0.01, "baseline", args.repeat)
-            )
+        for _ in range(max(1, args.rounds)):
+            hhb_runs.append(measure(hhb_cycle, 0.01, "baseline", args.repeat))
             fs_runs.append(run_fastsim(str(py), fs_cycle, args.fastsim_runs))
     fs_rtfs = [r["sim_time_to_wall_ratio"] for r in fs_runs]
     print(f"cycle             {cycle.name}, dt 10 ms")
@@ -125,6 +128,12 @@ def main(argv: list[str] | None = None) -> int:
             f"FASTSim {fs_rtf:.0f} (before / after: {fs_rtfs[i]:.0f} / {fs_rtfs[i + 1]:.0f}): "
             f"ratio {ratios[-1]:.3f}"
         )
+    hhb_rtfs = [o.loop.simulated_s / w for w, _c, o, _s, _w in hhb_runs]
+    print(
+        f"medians           hhb real-time factor {statistics.median(hhb_rtfs):.0f}, "
+        f"FASTSim {statistics.median(fs_rtfs):.0f} (the ratio of the medians: "
+        f"{statistics.median(hhb_rtfs) / statistics.median(fs_rtfs):.3f})"
+    )
     print(f"FASTSim version   {fs_runs[0].get('fastsim_version', '?')} ({sim_s:.0f} s simulated)")
     ratio = statistics.median(ratios)
     print(

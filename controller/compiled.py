@@ -8,9 +8,8 @@ validation, no unit conversion per step).
 from __future__ import annotations
 
 import math
-from bisect import bisect_right
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Final
 
 from controller.calibration import (
     Accumulator,
@@ -26,10 +25,24 @@ from controller.calibration import (
     Vehicle,
 )
 
-RPM = math.pi / 30.0  # rad/s per rpm
-BAR = 1.0e5  # Pa per bar
-KMH = 1.0 / 3.6  # m/s per km/h
-G_MPS2 = 9.81
+RPM: Final = math.pi / 30.0  # rad/s per rpm
+BAR: Final = 1.0e5  # Pa per bar
+KMH: Final = 1.0 / 3.6  # m/s per km/h
+G_MPS2: Final = 9.81
+
+
+def _bisect_right(xs: tuple[float, ...], x: float) -> int:
+    """``bisect.bisect_right(xs, x)``, its algorithm step for step: compiled, it compares
+    unboxed floats instead of calling the C function through a Python object."""
+    lo = 0
+    hi = len(xs)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < xs[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
 
 
 def interp1(xs: tuple[float, ...], ys: tuple[float, ...], x: float) -> float:
@@ -38,7 +51,7 @@ def interp1(xs: tuple[float, ...], ys: tuple[float, ...], x: float) -> float:
         return ys[0]
     if x >= xs[-1]:
         return ys[-1]
-    i = bisect_right(xs, x)
+    i = _bisect_right(xs, x)
     x0 = xs[i - 1]
     y0 = ys[i - 1]
     return y0 + (ys[i] - y0) * (x - x0) / (xs[i] - x0)
@@ -56,7 +69,7 @@ def interp2(
         return interp1(ys, z[0], y)
     if x >= xs[-1]:
         return interp1(ys, z[-1], y)
-    i = bisect_right(xs, x)
+    i = _bisect_right(xs, x)
     x0 = xs[i - 1]
     a = interp1(ys, z[i - 1], y)
     b = interp1(ys, z[i], y)

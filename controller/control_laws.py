@@ -26,6 +26,7 @@ from __future__ import annotations
 import ast
 import functools
 from collections.abc import Callable
+from typing import Final
 
 from controller._native import PACKAGE_ROOT
 from controller.compiled import CompiledCalibration
@@ -36,19 +37,22 @@ from controller.signals import SensorFrame
 from controller.starter import Starter
 from controller.synchronisers import engine_governor
 
-_S_ACTIVE = SubState.ACTIVE
-_S_CRANKING = SubState.CRANKING
-_S_ENGINE_OFF = SubState.ENGINE_OFF
-_S_ENGINE_STOPPING = SubState.ENGINE_STOPPING
-_S_FIRING = SubState.FIRING
-_S_IDLING = SubState.IDLING
-_S_STOP_TO_RESTART = SubState.STOP_TO_RESTART
-_S_RELEASING = SubState.RELEASING
-_M_STANDSTILL = Mode.STANDSTILL
-_ON, _OFF, _HOLD = Clutch.ON, Clutch.OFF, Clutch.HOLD
-_ENGINE_STOPPED_RADPS = 3.0  # engine counts as at rest below this (for locking the drivetrain)
+_S_ACTIVE: Final = SubState.ACTIVE
+_S_CRANKING: Final = SubState.CRANKING
+_S_ENGINE_OFF: Final = SubState.ENGINE_OFF
+_S_ENGINE_STOPPING: Final = SubState.ENGINE_STOPPING
+_S_FIRING: Final = SubState.FIRING
+_S_IDLING: Final = SubState.IDLING
+_S_STOP_TO_RESTART: Final = SubState.STOP_TO_RESTART
+_S_RELEASING: Final = SubState.RELEASING
+_M_STANDSTILL: Final = Mode.STANDSTILL
+_ON: Final = Clutch.ON
+_OFF: Final = Clutch.OFF
+_HOLD: Final = Clutch.HOLD
+# engine counts as at rest below this (for locking the drivetrain)
+_ENGINE_STOPPED_RADPS: Final = 3.0
 # modes that want the engine running (the standstill policy decides for STANDSTILL)
-_ENGINE_WANTED = frozenset({Mode.ENGINE_DRIVE, Mode.LIMP_HOME, Mode.HYBRID_DRIVE})
+_ENGINE_WANTED: Final = frozenset({Mode.ENGINE_DRIVE, Mode.LIMP_HOME, Mode.HYBRID_DRIVE})
 
 
 class Outputs:
@@ -477,7 +481,7 @@ def friction_braking(
     o.fuel = f.engine_running
 
 
-CONTROL_LAWS: dict[Mode, ControlLaw] = {
+CONTROL_LAWS: Final[dict[Mode, ControlLaw]] = {
     Mode.OFF: key_off,
     Mode.STANDSTILL: standstill,
     Mode.STANDSTILL_HYDRAULIC_START: standstill_hydraulic_start,

@@ -25,18 +25,20 @@ Tick-counted, deterministic; reset at a key cycle.
 
 from __future__ import annotations
 
+from typing import Final
+
 from controller.compiled import CompiledCalibration
 from controller.modes import Fault
 
-HEALABLE = int(Fault.SENSOR_MISSING | Fault.SENSOR_OUT_OF_RANGE | Fault.SENSOR_FROZEN)
-LATCH_AT_ONCE = int(
+HEALABLE: Final = int(Fault.SENSOR_MISSING | Fault.SENSOR_OUT_OF_RANGE | Fault.SENSOR_FROZEN)
+LATCH_AT_ONCE: Final = int(
     Fault.SENSOR_IMPLAUSIBLE
     | Fault.ACCUMULATOR_OVERPRESSURE
     | Fault.PM_OVERSPEED
     | Fault.ENGINE_NO_FIRE
 )
-CLUTCH_FAULTS = (Fault.CLUTCH_C0_NO_LOCK, Fault.CLUTCH_C1_NO_LOCK, Fault.CLUTCH_C2_NO_LOCK)
-_SENSOR_BITS = tuple(f for f in Fault if int(f) & (HEALABLE | LATCH_AT_ONCE))
+CLUTCH_FAULTS: Final = (Fault.CLUTCH_C0_NO_LOCK, Fault.CLUTCH_C1_NO_LOCK, Fault.CLUTCH_C2_NO_LOCK)
+_SENSOR_BITS: Final = tuple(f for f in Fault if int(f) & (HEALABLE | LATCH_AT_ONCE))
 
 
 class FaultPolicy:

@@ -31,8 +31,7 @@ its nominal range, so that no NaN ever reaches the control laws.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any
+from typing import Any, Final
 
 from controller.compiled import CompiledCalibration
 from controller.modes import Fault
@@ -40,7 +39,7 @@ from controller.signals import SensorFrame
 
 # name, valid low, valid high (a little wider than nominal: signal noise band), nominal low,
 # nominal high, default before the first valid sample.
-VALID_RANGES: tuple[tuple[str, float, float, float, float, float], ...] = (
+VALID_RANGES: Final[tuple[tuple[str, float, float, float, float, float], ...]] = (
     ("accel_pedal", -0.02, 1.02, 0.0, 1.0, 0.0),
     ("brake_pedal", -0.02, 1.02, 0.0, 1.0, 0.0),
     ("vehicle_speed_mps", -0.5, 40.0, 0.0, 40.0, 0.0),
@@ -54,36 +53,34 @@ VALID_RANGES: tuple[tuple[str, float, float, float, float, float], ...] = (
     ("c1_pressure_pa", -0.2e6, 3.0e6, 0.0, 3.0e6, 0.0),
     ("c2_pressure_pa", -0.2e6, 3.0e6, 0.0, 3.0e6, 0.0),
 )
-FLOAT_FIELDS = tuple(r[0] for r in VALID_RANGES)
-_IDX_V = FLOAT_FIELDS.index("vehicle_speed_mps")
-_IDX_WE = FLOAT_FIELDS.index("engine_speed_radps")
-_IDX_P = FLOAT_FIELDS.index("accumulator_pressure_pa")
-_IDX_WPM = FLOAT_FIELDS.index("pm_speed_radps")
-_IDX_WC = FLOAT_FIELDS.index("carrier_speed_radps")
+FLOAT_FIELDS: Final = tuple(r[0] for r in VALID_RANGES)
+_IDX_V: Final = FLOAT_FIELDS.index("vehicle_speed_mps")
+_IDX_WE: Final = FLOAT_FIELDS.index("engine_speed_radps")
+_IDX_P: Final = FLOAT_FIELDS.index("accumulator_pressure_pa")
+_IDX_WPM: Final = FLOAT_FIELDS.index("pm_speed_radps")
+_IDX_WC: Final = FLOAT_FIELDS.index("carrier_speed_radps")
 
 
-def _nominal_check() -> Callable[..., bool]:
-    """``all_nominal(*values)``: every float channel within its nominal range (NaN is not).
-
-    Generated from VALID_RANGES as one chain of comparisons with the bounds as constants: the
-    all-nominal fast path of FaultMonitor.step runs every tick, and a loop over zipped bound
-    tuples takes about twice the bytecode.
-    """
-    args = ", ".join(f"v{i}" for i in range(len(VALID_RANGES)))
-    terms = " and ".join(f"{r[3]!r} <= v{i} <= {r[4]!r}" for i, r in enumerate(VALID_RANGES))
-    ns: dict[str, Any] = {}
-    exec(f"def all_nominal({args}):\n    return {terms}", ns)  # bounds only, from the table
-    check: Callable[..., bool] = ns["all_nominal"]
-    return check
+# The nominal ranges of the float channels (VALID_RANGES' fourth and fifth columns).
+_NOMINAL_LO: Final[tuple[float, ...]] = tuple(r[3] for r in VALID_RANGES)
+_NOMINAL_HI: Final[tuple[float, ...]] = tuple(r[4] for r in VALID_RANGES)
 
 
-_all_nominal = _nominal_check()
-_MISSING = Fault.SENSOR_MISSING
-_OUT_OF_RANGE = Fault.SENSOR_OUT_OF_RANGE
-_IMPLAUSIBLE = Fault.SENSOR_IMPLAUSIBLE
-_OVERPRESSURE = Fault.ACCUMULATOR_OVERPRESSURE
-_OVERSPEED = Fault.PM_OVERSPEED
-_FROZEN_BIT = int(Fault.SENSOR_FROZEN)
+def _all_nominal(values: list[float]) -> bool:
+    """Every float channel within its nominal range (NaN is not): the test of the
+    all-nominal fast path of FaultMonitor.step, every tick (compiled, a loop of comparisons of
+    unboxed floats; the generated chain of comparisons it replaces ran interpreted)."""
+    lo = _NOMINAL_LO
+    hi = _NOMINAL_HI
+    return all(lo[i] <= values[i] <= hi[i] for i in range(len(values)))
+
+
+_MISSING: Final = Fault.SENSOR_MISSING
+_OUT_OF_RANGE: Final = Fault.SENSOR_OUT_OF_RANGE
+_IMPLAUSIBLE: Final = Fault.SENSOR_IMPLAUSIBLE
+_OVERPRESSURE: Final = Fault.ACCUMULATOR_OVERPRESSURE
+_OVERSPEED: Final = Fault.PM_OVERSPEED
+_FROZEN_BIT: Final = int(Fault.SENSOR_FROZEN)
 
 
 def _is_finite(x: float) -> bool:
@@ -199,7 +196,7 @@ class FaultMonitor:
         # outside their valid range (their value is unknown); lists only when there are any
         bad: tuple[int, ...] | list[int] = ()
         unknown: tuple[int, ...] | list[int] = ()
-        if _all_nominal(*values):
+        if _all_nominal(values):
             # the usual tick: every channel nominal, nothing to substitute or clamp
             self._last[:] = values
             missing = out_of_range = changed = False

@@ -18,12 +18,14 @@ governor for good (at 0f474f7 the baseline's 3 -> 4 line at 55 km/h, 3rd gear go
 
 from __future__ import annotations
 
+from typing import Final
+
 from controller.compiled import CompiledCalibration
 
 # Upshift above this fraction of the engine's maximum speed (the governor's droop begins
 # below it: the engine at full load reached 2406 of its 2500 rpm); 0.9 leaves every full-pedal
 # upshift line of the shipped schedules where it is except one above it (see the docstring).
-REV_LIMIT_FRACTION = 0.9
+REV_LIMIT_FRACTION: Final = 0.9
 
 
 class GearSelector:

@@ -18,9 +18,11 @@ Tick-counted; reset at a key cycle.
 
 from __future__ import annotations
 
+from typing import Final
+
 from controller.compiled import CompiledCalibration
 
-ROLLBACK_MPS = 0.05  # backwards faster than this (0.18 km/h) is rolling back
+ROLLBACK_MPS: Final = 0.05  # backwards faster than this (0.18 km/h) is rolling back
 
 
 class HillHold:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import fields
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Final
 
 from controller.compiled import CompiledCalibration
 from controller.derived import Derived
@@ -27,14 +27,14 @@ if TYPE_CHECKING:
     from controller.control_laws import Outputs
     from controller.sequencer import ClutchSequencer
 
-_M_OFF = Mode.OFF
-_M_STANDSTILL = Mode.STANDSTILL
-_M_LIMP_HOME = Mode.LIMP_HOME
-_S_ACTIVE = SubState.ACTIVE
-_S_NONE = SubState.NONE
-_S_SHIFTING = SubState.SHIFTING
+_M_OFF: Final = Mode.OFF
+_M_STANDSTILL: Final = Mode.STANDSTILL
+_M_LIMP_HOME: Final = Mode.LIMP_HOME
+_S_ACTIVE: Final = SubState.ACTIVE
+_S_NONE: Final = SubState.NONE
+_S_SHIFTING: Final = SubState.SHIFTING
 # propulsion modes: a pressed brake pedal cancels P/M motoring until a braking mode takes over
-_PROPULSION = frozenset(
+_PROPULSION: Final = frozenset(
     {
         Mode.HYDRAULIC_DRIVE,
         Mode.DYNAMIC_HYDRAULIC_START,

@@ -19,11 +19,13 @@ Pure and stateless: the torque is a function of this tick's gearbox input speed.
 
 from __future__ import annotations
 
+from typing import Final
+
 from controller.compiled import CompiledCalibration
 
 # full friction brake this fraction above the engine's maximum speed (the invariant's bound is
 # 1.05 x); the loop gain it gives on a 17.7 t bus is about 5 1/s, well inside the 100 Hz tick
-OVERRUN_BAND = 0.04
+OVERRUN_BAND: Final = 0.04
 
 
 def overrun_brake_nm(c: CompiledCalibration, gearbox_input_radps: float) -> float:

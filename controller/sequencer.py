@@ -24,6 +24,8 @@ as the diagnostics sub-state while it is not ACTIVE.
 
 from __future__ import annotations
 
+from typing import Final
+
 from controller.compiled import CompiledCalibration
 from controller.derived import Derived
 from controller.fault_policy import FaultPolicy
@@ -32,17 +34,19 @@ from controller.modes import Clutch, SubState
 from controller.signals import SensorFrame
 
 # sensor channels whose values make up each clutch's slip (C0, C1, C2)
-_SLIP_CHANNELS = (
+_SLIP_CHANNELS: Final = (
     frozenset(FLOAT_FIELDS.index(n) for n in ("carrier_speed_radps", "vehicle_speed_mps")),
     frozenset(FLOAT_FIELDS.index(n) for n in ("engine_speed_radps", "carrier_speed_radps")),
     frozenset(FLOAT_FIELDS.index(n) for n in ("pm_speed_radps", "ring_speed_radps")),
 )
-_OFF, _ON, _HOLD = Clutch.OFF, Clutch.ON, Clutch.HOLD
-_S_ACTIVE = SubState.ACTIVE
-_S_CLUTCH_RETRY = SubState.CLUTCH_RETRY
-_S_ENGAGING = SubState.ENGAGING
-_S_RELEASING = SubState.RELEASING
-_S_SYNCHRONISING = SubState.SYNCHRONISING
+_OFF: Final = Clutch.OFF
+_ON: Final = Clutch.ON
+_HOLD: Final = Clutch.HOLD
+_S_ACTIVE: Final = SubState.ACTIVE
+_S_CLUTCH_RETRY: Final = SubState.CLUTCH_RETRY
+_S_ENGAGING: Final = SubState.ENGAGING
+_S_RELEASING: Final = SubState.RELEASING
+_S_SYNCHRONISING: Final = SubState.SYNCHRONISING
 
 
 class ClutchSequencer:

@@ -12,7 +12,7 @@ except that a mode with C1 locked (ring = carrier) counts as C1-open while C1 is
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Final
 
 from controller.compiled import CompiledCalibration
 from controller.gears import GearSelector
@@ -22,11 +22,11 @@ from controller.signals import SensorFrame
 if TYPE_CHECKING:
     from controller.control_laws import Outputs
 
-_M_OFF = Mode.OFF
-_S_ACTIVE = SubState.ACTIVE
-_S_SHIFTING = SubState.SHIFTING
+_M_OFF: Final = Mode.OFF
+_S_ACTIVE: Final = SubState.ACTIVE
+_S_SHIFTING: Final = SubState.SHIFTING
 # regenerative braking modes: the schedule downshifts for regeneration
-_REGEN = frozenset({Mode.BRAKING_LOW, Mode.BRAKING_MIDDLE, Mode.BRAKING_HIGH})
+_REGEN: Final = frozenset({Mode.BRAKING_LOW, Mode.BRAKING_MIDDLE, Mode.BRAKING_HIGH})
 
 
 def c1_open_ring_factor(c: CompiledCalibration) -> float:

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from typing import Final
+
 from controller.compiled import CompiledCalibration
 from controller.fault_policy import FaultPolicy
 from controller.modes import Fault, SubState
 
-_S_ACTIVE = SubState.ACTIVE
-_S_CRANKING = SubState.CRANKING
-_S_RETRY_PAUSE = SubState.RETRY_PAUSE
-_F_ENGINE_NO_FIRE = Fault.ENGINE_NO_FIRE
+_S_ACTIVE: Final = SubState.ACTIVE
+_S_CRANKING: Final = SubState.CRANKING
+_S_RETRY_PAUSE: Final = SubState.RETRY_PAUSE
+_F_ENGINE_NO_FIRE: Final = Fault.ENGINE_NO_FIRE
 
 
 class Starter:

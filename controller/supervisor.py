@@ -38,6 +38,7 @@ same frames give bit-identical commands.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Final
 
 from controller.calibration import Calibration
 from controller.compiled import CompiledCalibration
@@ -61,16 +62,16 @@ from controller.synchronisers import Synchronisers
 
 # Enum members as module constants: ``Mode.X`` is an attribute lookup through the enum
 # metaclass (about 70 ns, against 7 ns for a global).
-_LAUNCH = Clutch.LAUNCH
-_M_OFF = Mode.OFF
-_M_STANDSTILL = Mode.STANDSTILL
-_M_STANDSTILL_HYDRAULIC_START = Mode.STANDSTILL_HYDRAULIC_START
-_S_ACTIVE = SubState.ACTIVE
-_S_LAUNCH = SubState.LAUNCH
-_T_NONE = BrakingTier.NONE
-_REGEN_TIERS = frozenset(REGEN_TIERS)  # the mode table's groups, as sets
-_BRAKING = frozenset(BRAKING)
-_TIER = {
+_LAUNCH: Final = Clutch.LAUNCH
+_M_OFF: Final = Mode.OFF
+_M_STANDSTILL: Final = Mode.STANDSTILL
+_M_STANDSTILL_HYDRAULIC_START: Final = Mode.STANDSTILL_HYDRAULIC_START
+_S_ACTIVE: Final = SubState.ACTIVE
+_S_LAUNCH: Final = SubState.LAUNCH
+_T_NONE: Final = BrakingTier.NONE
+_REGEN_TIERS: Final = frozenset(REGEN_TIERS)  # the mode table's groups, as sets
+_BRAKING: Final = frozenset(BRAKING)
+_TIER: Final = {
     Mode.BRAKING_LOW: BrakingTier.LOW,
     Mode.BRAKING_MIDDLE: BrakingTier.MIDDLE,
     Mode.BRAKING_HIGH: BrakingTier.HIGH,

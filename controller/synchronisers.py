@@ -17,7 +17,7 @@ law's use of the same actuator while it acts.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Final
 
 from controller.compiled import CompiledCalibration
 from controller.derived import Derived
@@ -28,7 +28,7 @@ from controller.signals import SensorFrame
 if TYPE_CHECKING:
     from controller.control_laws import Outputs
 
-_OFF = Clutch.OFF
+_OFF: Final = Clutch.OFF
 
 
 def pm_loaded(
