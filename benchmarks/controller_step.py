@@ -9,7 +9,12 @@ stand-in of :mod:`controller.scenario`: repeated city stops (hydraulic launch, a
 tracked by a proportional driver. With ``--log`` the ``sensor.*`` channels of a run-log CSV
 (written by ``hhb simulate``) are replayed instead. The timed pass then replays the recorded
 frames into a fresh controller, one ``step`` per frame, and prints the median, p99 and max.
-Targets (issue 3, acceptance 6): median <= 15 us, p99 <= 50 us.
+Targets (issue 3, acceptance 6): median <= 15 us, p99 <= 50 us; issue 14: p99 <= 3x the median.
+
+``--rt-priority N`` runs the timed pass under SCHED_FIFO priority N where the OS permits (as the
+replay rig's real-time task does, ``bench.replay.engine``): on a machine shared with other jobs
+the p99 of a 3 us step is then the controller's own spread, not the other jobs' preemptions
+(0, the default: normal scheduling).
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import sys
 import time
 from pathlib import Path
 
+from bench.replay.engine import _realtime_scheduler
 from controller import SupervisoryController, load_calibration
 from controller.scenario import IdealActuators
 from controller.signals import SensorFrame
@@ -100,6 +106,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--log", type=Path, help="replay the sensor channels of a run-log CSV")
     parser.add_argument("--seconds", type=float, default=600.0, help="synthetic sequence length")
     parser.add_argument("--repeat", type=int, default=1, help="replay the sequence this often")
+    parser.add_argument(
+        "--rt-priority", type=int, default=0, help="SCHED_FIFO priority of the timed pass (0: off)"
+    )
     args = parser.parse_args(argv)
     frames = log_frames(args.log) if args.log else synthetic_frames(args.calibration, args.seconds)
     source = str(args.log) if args.log else f"synthetic city driving, {args.seconds:g} s"
@@ -110,24 +119,29 @@ def main(argv: list[str] | None = None) -> int:
     times: list[int] = []
     modes: set[int] = set()
     gc.collect()
-    for _ in range(args.repeat):
-        ctl.reset()
-        for frame in frames:
-            t0 = clock()
-            _, diag = step(frame)
-            times.append(clock() - t0)
-            modes.add(diag.mode)
+    restore, scheduler = _realtime_scheduler(args.rt_priority)
+    try:
+        for _ in range(args.repeat):
+            ctl.reset()
+            for frame in frames:
+                t0 = clock()
+                _, diag = step(frame)
+                times.append(clock() - t0)
+                modes.add(diag.mode)
+    finally:
+        restore()
     times.sort()
     n = len(times)
     median = statistics.median(times) / 1000.0
     p99 = times[min(n - 1, int(0.99 * n))] / 1000.0
     worst = times[-1] / 1000.0
-    print(f"controller step, {n} steps ({source}; {len(modes)} modes visited)")
+    print(f"controller step, {n} steps ({source}; {len(modes)} modes visited; {scheduler})")
     print(f"median {median:.2f} us")
     print(f"p99    {p99:.2f} us")
     print(f"max    {worst:.2f} us")
     ok = median <= 15.0 and p99 <= 50.0
     print(f"targets median <= 15 us, p99 <= 50 us: {'met' if ok else 'NOT met'}")
+    print(f"p99 / median {p99 / median:.2f} (issue 14: <= 3)")
     return 0
 
 
