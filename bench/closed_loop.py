@@ -16,13 +16,15 @@ Timing (FMI style, integer ticks, no floating-point time accumulation): tick ``k
 The last tick ``N = floor(duration / dt)`` is logged but not stepped beyond, so the log covers
 ``[0, N dt]`` and its last truth row holds the audit integrals over the whole run.
 
-The loop is lean on purpose (the acceptance target is 40 us per tick, plant and controller
-included): each tick's rows are packed by ``struct`` straight into preallocated arrays (no
-Python objects kept per tick), bound methods live in locals, and the log's channels are column
-views of those arrays. With the compiled plant (:class:`plant.fast.FastPlant`, what
-``bench.simulate`` runs) step 5 and the next tick's truth record are one call that writes the
-record into the log's row; the values are those of step 4 (nothing else touches the plant in
-between), and ``tests/bench_tests/test_bench_fast_plant.py`` checks the logs are identical.
+The loop is lean on purpose (it runs compiled with the controller, ``bench.native``; issue 14):
+each tick's rows go straight into preallocated arrays (no Python objects kept per tick), the
+frame is built positionally from the measurement tuple, and the log's channels are column views
+of those arrays. With the compiled plant (:class:`plant.fast.FastPlant`, what ``bench.simulate``
+runs) step 5 is one call of the kernel (``FastPlant.row_stepper``) that also writes the step's
+inputs (the held commands) into row ``k`` and the truth record and measurements after it into
+row ``k + 1``; the values are those of step 4 (nothing else touches the plant in between), and
+``tests/bench_tests/test_bench_fast_plant.py`` checks the logs are identical to those of the
+reference plant, whose rows the loop packs itself.
 """
 
 from __future__ import annotations
