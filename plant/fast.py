@@ -217,8 +217,9 @@ class FastPlant(Plant):
 
         The compiled kernel is called through its entry point for this signature, with the
         state arrays bound: numba's dispatcher would otherwise work out the types of all 19
-        arguments again on every call (about half the cost of a step). Valid until the next
-        :meth:`reset`."""
+        arguments again on every call (about half the cost of a step). Between its calls
+        nothing else may use the plant (the bench's loop does not): any other method may take
+        the state out of the arrays the step works on; ask for a new stepper after one."""
         if out.dtype != np.float64 or out.ndim != 2 or out.shape[1] != kn.N_LOG:
             raise ValueError(f"row_stepper: an (n, {kn.N_LOG}) float64 array expected")
         if not out.flags.c_contiguous or not out.flags.writeable:
@@ -258,7 +259,12 @@ class FastPlant(Plant):
                 gear_request,
                 grade_rad,
             )
-            self._refused(inputs, dt_s)
+            try:
+                self._refused(inputs, dt_s)
+            finally:
+                # the reference refused before changing anything: the state goes back into the
+                # arrays the step works on, unchanged
+                self._pack()
             raise ValueError("FastPlant: input refused")  # pragma: no cover - _refused raises
 
         return kernel, refused

@@ -30,8 +30,12 @@ def _metrics(outcome: sim.RunOutcome) -> dict[str, object]:
     return d
 
 
-def _assert_same_run(cycle: cyc.Cycle, calibration: str, tmp_path: Path) -> None:
-    setup = sim.prepare(cyc.cycle_head(cycle, SECONDS), calibration=calibration, baseline=False)
+def _assert_same_run(
+    cycle: cyc.Cycle, calibration: str, tmp_path: Path, dt_s: float = 0.01
+) -> None:
+    setup = sim.prepare(
+        cyc.cycle_head(cycle, SECONDS), calibration=calibration, dt_s=dt_s, baseline=False
+    )
     fast = sim.run_one(setup, setup.calibration, "hybrid", calibration)
     ref = sim.run_one(setup, setup.calibration, "hybrid", calibration, reference_plant=True)
     a, b = fast.loop.log, ref.loop.log
@@ -61,3 +65,11 @@ def test_compiled_plant_logs_identically_on_the_built_in_cbd(
 def test_compiled_plant_logs_identically_on_reference_cycles(name: str, tmp_path: Path) -> None:
     cycle = cyc.load_cycle_csv(shared_cycle(name), warn=False)
     _assert_same_run(cycle, "baseline", tmp_path)
+
+
+def test_compiled_plant_logs_identically_with_commands_held_between_controller_ticks(
+    tmp_path: Path,
+) -> None:
+    # a 5 ms bench tick under the 10 ms controller: the compiled plant's step logs the held
+    # commands on the ticks the controller does not run (FastPlant.row_stepper)
+    _assert_same_run(cyc.cbd_cycle(), "baseline", tmp_path, dt_s=0.005)

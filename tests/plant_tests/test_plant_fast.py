@@ -19,6 +19,7 @@ from plant_helpers import CAT_DIR, CAT_FUEL, CAT_WOT, cat_map_vehicle_file, vehi
 from test_plant_random_inputs import _random_inputs
 
 from plant import Plant, PlantInputs, VehicleParams, load_vehicle
+from plant import kernel as kn
 from plant.engine import MapEngine
 from plant.fast import FastPlant
 from plant.scenarios import MANOEUVRE_DURATION_S, manoeuvre_inputs
@@ -130,4 +131,62 @@ def test_fast_plant_refuses_bad_input_as_the_reference_does(
     # nothing was half-stepped: both go on identically
     for _ in range(50):
         assert ref.step(good, 0.01) == fast.step(good, 0.01)
+    assert _state(ref) == _state(fast)
+
+
+def _row_step(
+    step: object, refused: object, k: int, inputs: PlantInputs, dt_s: float
+) -> tuple[object, ...]:
+    """One FastPlant.row_stepper step as the bench's loop makes it (the refusal included)."""
+    args = (k, *dataclasses.astuple(inputs), dt_s)
+    try:
+        return step(*args)  # type: ignore[operator, no-any-return]
+    except ValueError:
+        refused(*args)  # type: ignore[operator]
+        raise
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_row_stepper_logs_the_reference_step_into_its_rows(seed: int) -> None:
+    # row k: the truth record and measurements at tick k, then the inputs of the step from k
+    rng = random.Random(100 + seed)
+    ref, fast = Plant(vehicle_with()), FastPlant(vehicle_with())
+    m0 = ref.reset(engine_running=True, accumulator_pressure_pa=25e6)
+    assert fast.reset(engine_running=True, accumulator_pressure_pa=25e6) == m0
+    n = 600
+    log = np.zeros((n + 1, kn.N_LOG))
+    step, refused = fast.row_stepper(log)
+    fast.state_into(log, 0)
+    m = dataclasses.astuple(m0)
+    inputs = _random_inputs(rng)
+    for k in range(n):
+        if k % 50 == 0:
+            inputs = _random_inputs(rng)
+        row = log[k].tolist()
+        assert row[: kn.N_TRUTH] == list(ref.truth_row()), (seed, k)
+        assert row[kn.LOG_MEAS : kn.LOG_INPUTS] == [float(x) for x in m], (seed, k)
+        m_ref = dataclasses.astuple(ref.step(inputs, 0.01))
+        m = _row_step(step, refused, k, inputs, 0.01)
+        assert m == m_ref, (seed, k)
+        assert log[k, kn.LOG_INPUTS :].tolist() == [float(x) for x in dataclasses.astuple(inputs)]
+    assert _state(ref) == _state(fast)
+
+
+def test_row_stepper_refuses_bad_input_as_the_reference_does() -> None:
+    ref, fast = Plant(load_vehicle()), FastPlant(load_vehicle())
+    good = PlantInputs(throttle=0.3, fuel_enable=True, c0_cmd=1.0, gear_request=1)
+    for p in (ref, fast):
+        p.reset(engine_running=True)
+    log = np.zeros((3, kn.N_LOG))
+    step, refused = fast.row_stepper(log)
+    wrong = dataclasses.replace(good, throttle=float("nan"))
+    with pytest.raises(ValueError) as expected:
+        ref.step(wrong, 0.01)
+    with pytest.raises(ValueError) as got:
+        _row_step(step, refused, 0, wrong, 0.01)
+    assert str(got.value) == str(expected.value)
+    assert not log.any()  # refused before anything was written
+    # nothing was half-stepped: both go on identically
+    for _ in range(20):
+        assert dataclasses.astuple(ref.step(good, 0.01)) == _row_step(step, refused, 0, good, 0.01)
     assert _state(ref) == _state(fast)
