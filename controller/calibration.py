@@ -111,6 +111,21 @@ class Vehicle(_Section):
     pm_inertia_kgm2: float = F(0.001, 2, "kg m^2", "P/M rotor inertia (C2 open: its shaft alone)")
     pm_displacement_lag_s: float = F(0, 1, "s", "P/M displacement actuator time constant")
     engine_inertia_kgm2: float = F(0.1, 10, "kg m^2", "Engine inertia with flywheel (sun side)")
+    coupler_inertia_kgm2: float = F(
+        0,
+        5,
+        "kg m^2",
+        "Coupler inertia at the carrier with C1 locked (sun, ring, carrier, planets): what the "
+        "P/M accelerates with the engine in hydraulic drive",
+    )
+    accessory_power_w: float = F(
+        0,
+        50000,
+        "W",
+        "Estimated crank power of the belt-driven accessories while the engine turns at idle "
+        "speed or above (fan, alternator, compressor); fed forward where the P/M turns the "
+        "unfuelled engine",
+    )
     engine_idle_speed_rpm: float = F(400, 1200, "rpm", "Engine idle speed")
     engine_max_speed_rpm: float = F(1500, 4000, "rpm", "Engine maximum speed")
     engine_firing_speed_rpm: float = F(100, 800, "rpm", "Speed above which fuelling fires it")
@@ -487,6 +502,19 @@ class Braking(_Section):
             "falls below this, while the engine could still be governed to it (above idle)"
         ),
     )
+    regen_stop_horizon_s: float = Field(
+        0.0,
+        ge=0,
+        le=20,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description=(
+            "Below the C1-relock speed a running engine idles through friction braking (brake "
+            "taps at a creep), except when the braking asked for stops the bus within this "
+            "time (speed over the pedal's deceleration): the engine would stop at rest anyway, "
+            "so regeneration takes the braking; 0: never"
+        ),
+    )
     overrun_fuel_hold_s: float = Field(
         0.0,
         ge=0,
@@ -605,6 +633,13 @@ class Control(_Section):
     )
     hybrid_speed_gain_nm_per_radps: float = F(
         0, 1000, "N m/(rad/s)", "Hybrid drive: extra ring torque per rad/s engine over-speed"
+    )
+    acceleration_filter_s: float = F(
+        0.001,
+        1,
+        "s",
+        "Time constant of the gearbox-input acceleration estimate (the inertia feed-forward of "
+        "hydraulic drive)",
     )
 
 

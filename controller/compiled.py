@@ -87,6 +87,9 @@ def _vehicle_fields(v: Vehicle) -> dict[str, Any]:
         pm_inertia_kgm2=v.pm_inertia_kgm2,
         pm_lag_s=v.pm_displacement_lag_s,
         engine_inertia_kgm2=v.engine_inertia_kgm2,
+        # what the P/M turns with C0, C1 and C2 locked: engine, coupler and its own rotor
+        hd_inertia_kgm2=v.engine_inertia_kgm2 + v.coupler_inertia_kgm2 + v.pm_inertia_kgm2,
+        accessory_w=v.accessory_power_w,
         idle_radps=v.engine_idle_speed_rpm * RPM,
         engine_max_radps=v.engine_max_speed_rpm * RPM,
         firing_radps=v.engine_firing_speed_rpm * RPM,
@@ -139,6 +142,7 @@ def _pedal_fields(cal: Calibration, dt: float) -> dict[str, Any]:
     """Pedal thresholds (fraction), standstill hold (N m, ticks), the pedal map (m/s, fraction ->
     wheel N m) and the operating line (N m -> rad/s)."""
     p = cal.pedals
+    v = cal.vehicle
     return dict(
         accel_on=p.accel_on,
         accel_off=p.accel_off,
@@ -151,6 +155,9 @@ def _pedal_fields(cal: Calibration, dt: float) -> dict[str, Any]:
         pm_speed_axis_mps=tuple(x * KMH for x in cal.pedal_map.speed_axis_kmh),
         pm_pedal_axis=tuple(cal.pedal_map.pedal_axis),
         pm_torque_nm=tuple(tuple(row) for row in cal.pedal_map.wheel_torque_nm),
+        # the most the full pedal asks of the bus on the flat: the acceleration estimate's limit
+        drive_accel_max_mps2=max(max(row) for row in cal.pedal_map.wheel_torque_nm)
+        / (v.wheel_radius_m * (v.test_mass_kg + v.wheel_inertia_kgm2 / v.wheel_radius_m**2)),
         ol_torque_nm=tuple(cal.operating_line.engine_torque_axis_nm),
         ol_speed_radps=tuple(x * RPM for x in cal.operating_line.engine_speed_rpm),
     )
@@ -186,6 +193,7 @@ def _braking_fields(b: Braking, dt: float) -> dict[str, Any]:
         high_tier_while_c1_locked_min_mps=b.high_tier_while_c1_locked_min_speed_kmh * KMH,
         c1_open_min_radps=b.c1_open_min_speed_rpm * RPM,
         c1_relock_radps=b.c1_relock_speed_rpm * RPM,
+        regen_stop_horizon_s=b.regen_stop_horizon_s,
         overrun_hold_ticks=_ticks(b.overrun_fuel_hold_s, dt),
         overrun_min_radps=b.overrun_fuel_min_speed_rpm * RPM,
     )
@@ -217,6 +225,7 @@ def _control_fields(ct: Control) -> dict[str, Any]:
         pm_ki=ct.pm_speed_integral_gain,
         engine_ki=ct.engine_speed_integral_gain_nm_per_rad,
         hybrid_gain=ct.hybrid_speed_gain_nm_per_radps,
+        accel_filter_s=ct.acceleration_filter_s,
     )
 
 
@@ -286,6 +295,8 @@ class CompiledCalibration:
     pm_inertia_kgm2: float
     pm_lag_s: float
     engine_inertia_kgm2: float
+    hd_inertia_kgm2: float
+    accessory_w: float
     idle_radps: float
     engine_max_radps: float
     firing_radps: float
@@ -335,6 +346,7 @@ class CompiledCalibration:
     pm_speed_axis_mps: tuple[float, ...]
     pm_pedal_axis: tuple[float, ...]
     pm_torque_nm: tuple[tuple[float, ...], ...]
+    drive_accel_max_mps2: float
     ol_torque_nm: tuple[float, ...]
     ol_speed_radps: tuple[float, ...]
     up_mps: tuple[tuple[float, float], ...]
@@ -357,6 +369,7 @@ class CompiledCalibration:
     high_tier_while_c1_locked_min_mps: float
     c1_open_min_radps: float
     c1_relock_radps: float
+    regen_stop_horizon_s: float
     overrun_hold_ticks: int
     overrun_min_radps: float
     # clutches
@@ -376,6 +389,7 @@ class CompiledCalibration:
     pm_ki: float
     engine_ki: float
     hybrid_gain: float
+    accel_filter_s: float
     # engine start
     crank_timeout_ticks: int
     max_attempts: int
@@ -438,6 +452,15 @@ class CompiledCalibration:
         if speed_radps < 1.0:
             return self.breakaway_nm
         return interp1(self.engine_axis_radps, self.drag_nm, speed_radps)
+
+    def accessory_nm_at(self, speed_radps: float, running: bool) -> float:
+        """Estimated belt torque of the accessories on the crank (magnitude): their power over
+        the speed once the engine fires or turns at idle speed or above (below idle a running
+        engine's belt turns slower, the torque stays that of idle); none while it is spun
+        unfuelled below idle."""
+        if speed_radps >= self.idle_radps:
+            return self.accessory_w / speed_radps
+        return self.accessory_w / self.idle_radps if running else 0.0
 
     def wot_nm_at(self, speed_radps: float) -> float:
         return interp1(self.engine_axis_radps, self.wot_nm, speed_radps)

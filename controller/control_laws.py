@@ -311,14 +311,32 @@ def hydraulic_drive(
     seq: ClutchSequencer,
     starter: Starter,
 ) -> None:
-    """P/M motors the carrier demand plus the drag of the unfuelled engine it turns."""
+    """P/M motors the carrier demand plus the load of the unfuelled engine it turns (drag, accessories, inertia)."""
     kdp = d.kdp
     if seq.sequenced and kdp > 0.0 and d.carrier_demand_nm > 0.0:
         # plus the P/M's own friction (pm_loss_feedforward: its Coulomb loss, proportional to
         # the pressure like kdp, so a constant displacement): without it a hydraulic launch
         # gave 70 N m (15-30 %) less than asked and fell behind the trace until the driver's
         # integrator caught up (campaign trip-12-0002: 1.1 % short of the conventional bus)
-        o.x = (d.carrier_demand_nm + c.drag_nm_at(f.engine_speed_radps)) / kdp + c.pm_loss_x
+        o.x = (d.carrier_demand_nm + coupled_load_nm(f, c, d)) / kdp + c.pm_loss_x
+
+
+def coupled_load_nm(f: SensorFrame, c: CompiledCalibration, d: Derived) -> float:
+    """Carrier torque the P/M spends on what it turns besides the wheels in hydraulic drive (C0,
+    C1 and C2 locked), estimated: the unfuelled engine's drag, the accessories' belt torque once
+    the engine turns at idle speed or above, and the inertia of the engine, coupler and P/M
+    rotor while they speed up with the bus (never negative: slowing down, their inertia helps
+    and the driver's pedal takes it). Without the last two a hydraulic launch gave 15-40 % less
+    wheel torque than the pedal asked: the P/M accelerates about 2 kg m^2 at the carrier with
+    the bus (a fifth of the empty bus's inertia there in 1st), where the conventional bus's
+    engine idles behind a slipping C0, and at 700 rpm the accessories' 140 N m came on at once
+    (campaign trip-12-0149, a 13 m creep: 1.5 % short of the conventional bus)."""
+    we = f.engine_speed_radps
+    load = c.drag_nm_at(we) + c.accessory_nm_at(we, f.engine_running)
+    a = d.accel_radps2
+    if a > 0.0:
+        load += c.hd_inertia_kgm2 * a
+    return load
 
 
 def dynamic_hydraulic_start(

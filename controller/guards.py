@@ -346,9 +346,24 @@ def regen_spares_engine(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bo
     through friction braking (a creeping bus's brake taps had stopped and restarted it every
     second). The C1-relock speed, not the C1-open one: from 850 to 1000 rpm the high tier
     keeps C1 (measured on Manhattan: saving 37.7 % with the 1000 rpm bound)."""
-    return not f.engine_running or c.gearbox_input_radps(f.vehicle_speed_mps, f.gear) >= (
-        c.c1_relock_radps
-    )
+    if not f.engine_running:
+        return True
+    if c.gearbox_input_radps(f.vehicle_speed_mps, f.gear) >= c.c1_relock_radps:
+        return True
+    return braking_stops_the_bus(f, c, t)
+
+
+def braking_stops_the_bus(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """The deceleration the brake pedal asks for brings the bus to rest within
+    regen_stop_horizon_s: a stop, not a tap. The engine stops at rest anyway, so idling it
+    through friction braking saves no start and loses what regeneration would store: a stop from
+    11 km/h in 2nd, 0.5 s after a dynamic start, went by friction alone and the next launch, on
+    +7.7 %, was 10 bar short (campaign trip-12-0002). A creeping driver's taps (0.3 m/s^2 at 6
+    km/h: 5-6 s to rest) stay taps."""
+    horizon = c.regen_stop_horizon_s
+    if horizon <= 0.0 or f.brake_pedal < c.brake_on:
+        return False
+    return f.vehicle_speed_mps <= c.decel_demand_mps2(f.brake_pedal) * horizon
 
 
 def c1_relock_due(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:

@@ -126,6 +126,7 @@ class SupervisoryController:
         self.faults.reset()
         self.fault_policy.reset()
         self.hill_hold.reset()
+        self._derived.reset()
         self._policy.reset()
         self._seq.reset()
         self._sync.reset()

@@ -9,6 +9,7 @@ not fixed yet are listed in docs/campaign.md (Findings).
 | 0067 | 60 km/h cruise held at 54.5 km/h in 3rd: full-pedal 3 -> 4 line (55 km/h) above the governed speed | rev-limit upshift (``controller.gears``) |
 | 0002 | hydraulic launches short of the demand by the P/M's friction (70 N m) | P/M loss feed-forward in hydraulic drive |
 | 0019 | a hop's dip at 5 km/h after braking in 3rd: 3 -> 2 -> 1, two torque interruptions in 1.5 s (1.32 % short once the P/M feed-forward was in) | skip downshifts (``controller.gears``) |
+| 0149, 0308 | creep blips launched hydraulically fell behind the conventional bus's C0 launch (1.53 and 1.07 %): hydraulic drive fed forward only the engine's drag, not the inertia of the engine, coupler and P/M rotor it accelerates with the bus (about 2 kg m^2 at the carrier) nor the accessories' belt torque once the engine turns at idle speed | ``coupled_load_nm`` in hydraulic drive |
 | 0080 | crush load at rest on +7.3 %, accumulator drained, full pedal: neither way out of hydraulic drive held (the demand made "can run coupled" true, nothing turned the engine to firing speed); stood at p_min to the end | ``dynamic_start_out_of_reach`` guards ``hydraulic_drive_ends_at_crawl`` |
 
 Found by the 500-trip campaign of seed 12 (the faults and invariant violations left there):
@@ -175,6 +176,24 @@ def test_trip_0257_no_engine_or_pm_over_speed_on_a_downhill_above_top_speed() ->
     of engine over-speed)."""
     verdict, figures = _campaign_trip(257)
     assert verdict.values["invariant_violations"] == 0, figures["hybrid"].get("invariant_detail")
+    assert verdict.ok, (verdict.failed, verdict.values)
+
+
+@pytest.mark.slow
+def test_trip_0149_a_hydraulic_creep_blip_keeps_up_with_the_conventional_bus() -> None:
+    """A 13 m HD-UDDS window, empty bus, flat: the hydraulic launch to 8 km/h gave 15-40 %
+    less wheel torque than the pedal asked (the engine, coupler and P/M rotor that the P/M
+    accelerates with the bus, and the accessories' belt torque from 700 rpm), 1.53 % short at
+    50e47ec. Needs ../shared/cycles."""
+    verdict, _ = _campaign_trip(149)
+    assert verdict.ok, (verdict.failed, verdict.values)
+    assert verdict.values["distance_dev_pct"] < 0.8
+
+
+@pytest.mark.slow
+def test_trip_0308_a_crush_loaded_creep_launch_keeps_up_with_the_conventional_bus() -> None:
+    """19 m, crush load, -0.9 %: one hydraulic launch to 6.7 km/h, 1.07 % short at 50e47ec."""
+    verdict, _ = _campaign_trip(308)
     assert verdict.ok, (verdict.failed, verdict.values)
 
 

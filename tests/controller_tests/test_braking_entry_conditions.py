@@ -43,6 +43,7 @@ RUNNING = {"engine_running": True, "engine_speed_radps": C.idle_radps}
 STOPPED = {"engine_running": False, "engine_speed_radps": 0.0}
 NO_REACTION = replace(C, min_regen_ring_nm=2000.0)
 HARD_TO_PRESS = replace(C, brake_on=0.99)  # the pedal below the brake-on threshold
+TAP = replace(C, regen_stop_horizon_s=0.0)  # no braking counts as one to rest
 
 
 def _frame(z: float, w: float, gear: int = GEAR, **kw: Any) -> SensorFrame:
@@ -69,7 +70,7 @@ CASES: dict[str, tuple[tuple[SensorFrame, Any], dict[str, tuple[SensorFrame, Any
         {
             "brake_pressed": (_frame(Z_HIGH, W_FAST), HARD_TO_PRESS),
             "regen_possible": (_frame(Z_HIGH, W_FAST, accumulator_pressure_pa=P_FULL), C),
-            "regen_spares_engine": (_frame(Z_HIGH, W_CRAWL), C),
+            "regen_spares_engine": (_frame(Z_HIGH, W_CRAWL), TAP),
             "high_tier_wanted": (_frame(Z_MID, W_FAST), C),
         },
     ),
@@ -78,7 +79,7 @@ CASES: dict[str, tuple[tuple[SensorFrame, Any], dict[str, tuple[SensorFrame, Any
         {
             "brake_pressed": (_frame(Z_LOW, W_SLOW), HARD_TO_PRESS),
             "regen_possible": (_frame(Z_LOW, W_SLOW, accumulator_pressure_pa=P_FULL), C),
-            "regen_spares_engine": (_frame(Z_LOW, W_CRAWL), C),
+            "regen_spares_engine": (_frame(Z_LOW, W_CRAWL), TAP),
             "c1_not_relockable": (_frame(Z_LOW, W_FAST), C),
         },
     ),

@@ -210,11 +210,29 @@ def test_c1_relockable_at_the_c1_open_minimum_speed() -> None:
 
 def test_regen_spares_engine_at_the_relock_speed_or_with_the_engine_off() -> None:
     w = C.gearbox_input_radps(BRAKING.vehicle_speed_mps, BRAKING.gear)
-    cals = _around("c1_relock_radps", w)
+    # a tap: no stop horizon (the braking to rest is the next test's)
+    cals = tuple(replace(c, regen_stop_horizon_s=0.0) for c in _around("c1_relock_radps", w))
     assert BRAKING.engine_running
     assert _at(g.regen_spares_engine, BRAKING, cals) == (True, True, False)
     off = replace(BRAKING, engine_running=False, engine_speed_radps=0.0)
     assert _at(g.regen_spares_engine, off, cals) == (True, True, True)
+
+
+def test_regen_spares_engine_below_the_relock_speed_for_a_braking_to_rest() -> None:
+    """Below the relock speed with the engine running: regeneration when the pedal's
+    deceleration brings the bus to rest within regen_stop_horizon_s (campaign trip-12-0002),
+    not for a lighter brake, not with the horizon at 0, never below the brake-on threshold."""
+    w = C.gearbox_input_radps(BRAKING.vehicle_speed_mps, BRAKING.gear)
+    crawl = replace(C, c1_relock_radps=_up(w))  # BRAKING is below the relock speed
+    decel = C.decel_demand_mps2(BRAKING.brake_pedal)
+    t_rest = BRAKING.vehicle_speed_mps / decel
+    cals = tuple(replace(crawl, regen_stop_horizon_s=h) for h in (_down(t_rest), _up(t_rest)))
+    assert C.regen_stop_horizon_s > 0.0
+    assert _at(g.regen_spares_engine, BRAKING, cals) == (False, True)
+    assert _at(g.braking_stops_the_bus, BRAKING, cals) == (False, True)
+    assert not g.regen_spares_engine(BRAKING, replace(cals[1], regen_stop_horizon_s=0.0), Timers())
+    light = replace(BRAKING, brake_pedal=_down(C.brake_on))
+    assert not g.braking_stops_the_bus(light, replace(cals[1], regen_stop_horizon_s=1e9), Timers())
 
 
 def test_c1_relock_due_below_the_relock_speed_moving_forwards_in_gear() -> None:

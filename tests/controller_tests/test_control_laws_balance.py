@@ -87,13 +87,49 @@ def test_hydraulic_drive_asks_for_demand_plus_drag(kdp: float) -> None:
     demand = 400.0
     d = _derived(kdp, demand_nm=demand)
     o = _law(hydraulic_drive, d)
-    # the demand and the dragged engine's torque at the ring, plus the P/M's own Coulomb
-    # friction, a constant displacement (pm_loss_feedforward, issue 12 campaign trip 0002)
-    expected = (demand + C.drag_nm_at(FRAME.engine_speed_radps)) / kdp + C.pm_loss_x
-    assert C.pm_loss_x > 0.0
+    # the demand and the dragged engine's torque at the ring (its drag and, at idle speed,
+    # the accessories' belt torque), plus the P/M's own Coulomb friction, a constant
+    # displacement (pm_loss_feedforward, issue 12 campaign trip 0002)
+    we = FRAME.engine_speed_radps
+    expected = (demand + C.drag_nm_at(we) + C.accessory_w / we) / kdp + C.pm_loss_x
+    assert C.pm_loss_x > 0.0 and we >= C.idle_radps and d.accel_radps2 == 0.0
     assert o.x == pytest.approx(expected, rel=1e-12)
     assert _law(hydraulic_drive, _derived(0.0, demand_nm=demand)).x == 0.0
     assert _law(hydraulic_drive, _derived(kdp, demand_nm=0.0)).x == 0.0
+
+
+def test_hydraulic_drive_feeds_forward_the_accessories_and_the_coupled_inertia() -> None:
+    """The loads of what the P/M turns besides the wheels (campaign trip-12-0149): the
+    accessories only from idle speed on for an unfuelled engine, and the inertia of engine,
+    coupler and P/M rotor while the gearbox input speeds up, never while it slows down."""
+    kdp, demand = 1000.0, 400.0
+    below = math.nextafter(C.idle_radps, 0.0)
+    drag = C.drag_nm_at(below)
+    d = _derived(kdp, demand_nm=demand)
+    o = _law(hydraulic_drive, d, engine_running=False, engine_speed_radps=below)
+    assert o.x == pytest.approx((demand + drag) / kdp + C.pm_loss_x, rel=1e-12)
+    o = _law(hydraulic_drive, d, engine_running=True, engine_speed_radps=below)
+    assert o.x == pytest.approx(
+        (demand + drag + C.accessory_w / C.idle_radps) / kdp + C.pm_loss_x, rel=1e-12
+    )
+    # the gearbox input speeding up: the filtered derivative of v / r x ratio
+    d = Derived()
+    d.update(FRAME, C)
+    d.update(replace(FRAME, vehicle_speed_mps=FRAME.vehicle_speed_mps + 0.01), C)
+    assert d.accel_radps2 > 0.0
+    d.kdp, d.carrier_demand_nm = kdp, demand
+    o = _law(hydraulic_drive, d, engine_running=False, engine_speed_radps=below)
+    inertia = C.hd_inertia_kgm2 * d.accel_radps2
+    assert C.hd_inertia_kgm2 > C.engine_inertia_kgm2
+    assert o.x == pytest.approx((demand + drag + inertia) / kdp + C.pm_loss_x, rel=1e-12)
+    d.update(FRAME, C)  # slowing down again
+    assert d.accel_radps2 < 0.0
+    d.kdp, d.carrier_demand_nm = kdp, demand
+    o = _law(hydraulic_drive, d, engine_running=False, engine_speed_radps=below)
+    assert o.x == pytest.approx((demand + drag) / kdp + C.pm_loss_x, rel=1e-12)
+    # a gear change restarts the estimate
+    d.update(replace(FRAME, gear=3), C)
+    assert d.accel_radps2 == 0.0
 
 
 def test_pm_cranks_with_the_crank_torque_only_below_idle() -> None:

@@ -208,7 +208,9 @@ def test_dynamic_start_pauses_after_the_crank_timeout() -> None:
 @pytest.mark.parametrize("kdp", [1e-3, 0.5, 1.0, 1.5])
 def test_hydraulic_drive_answers_any_demand_with_any_capacity(kdp: float, demand_nm: float) -> None:
     o = _law(hydraulic_drive, FRAME, kdp=kdp, demand_nm=demand_nm)
-    expected = (demand_nm + C.drag_nm_at(FRAME.engine_speed_radps)) / kdp + C.pm_loss_x
+    we = FRAME.engine_speed_radps
+    load = C.drag_nm_at(we) + C.accessory_nm_at(we, FRAME.engine_running)
+    expected = (demand_nm + load) / kdp + C.pm_loss_x
     assert o.x == pytest.approx(expected, rel=1e-12)
 
 
