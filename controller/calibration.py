@@ -185,6 +185,7 @@ class Accumulator(_Section):
     min_pressure_bar: float = F(10, 400, "bar", "Working minimum p_min: never motor at or below")
     max_pressure_bar: float = F(10, 450, "bar", "Working maximum p_max: never pump at or above")
     relief_pressure_bar: float = F(10, 450, "bar", "Relief valve cracking pressure")
+    gas_volume_l: float = F(1, 2000, "L", "Gas volume at the pre-charge pressure (bladder size)")
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -384,6 +385,30 @@ class Hydraulics(_Section):
     crank_min_pressure_bar: float = F(0, 450, "bar", "Hydraulic (P/M) cranking needs this much")
     launch_min_pressure_bar: float = F(0, 450, "bar", "Hydraulic drive may start at or above this")
     launch_exit_pressure_bar: float = F(0, 450, "bar", "Hydraulic drive ends below this")
+    engine_min_run_s: float = Field(
+        0.0,
+        ge=0,
+        le=60,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description=(
+            "Engine drive stops the running engine for hydraulic drive only once it has run this "
+            "long since it started; 0: at once"
+        ),
+    )
+    takeover_min_stretch_s: float = Field(
+        0.0,
+        ge=0,
+        le=60,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description=(
+            "Engine drive stops the running engine for hydraulic drive only when the "
+            "accumulator's energy down to the exit pressure (the gas expanding adiabatically) "
+            "covers the power the P/M would give (the demand and the engine it turns) for at "
+            "least this long; 0: no such check"
+        ),
+    )
     motoring_cutoff_margin_bar: float = F(
         0.1, 50, "bar", "Motoring modes end this far above min_pressure (p_min)"
     )
@@ -510,8 +535,8 @@ class Braking(_Section):
         json_schema_extra={"unit": "s"},
         description=(
             "Below the C1-relock speed a running engine idles through friction braking (brake "
-            "taps at a creep), except when the braking asked for stops the bus within this "
-            "time (speed over the pedal's deceleration): the engine would stop at rest anyway, "
+            "taps at a creep), except when the bus, braked, decelerates to rest within this "
+            "time (speed over its measured deceleration): the engine would stop at rest anyway, "
             "so regeneration takes the braking; 0: never"
         ),
     )

@@ -113,6 +113,9 @@ def _strategy_fields(a: Accumulator, h: Hydraulics, dt: float) -> dict[str, Any]
         p_motoring_off_pa=(a.min_pressure_bar + h.motoring_cutoff_margin_bar) * BAR,
         p_pumping_off_pa=(a.max_pressure_bar - h.pumping_cutoff_margin_bar) * BAR,
         p_restart_pa=h.restart_min_pressure_bar * BAR,
+        p0v0_j=a.precharge_bar * BAR * a.gas_volume_l * 1e-3,
+        takeover_min_stretch_s=h.takeover_min_stretch_s,
+        engine_min_run_ticks=_ticks(h.engine_min_run_s, dt),
         p_crank_pa=h.crank_min_pressure_bar * BAR,
         p_launch_pa=h.launch_min_pressure_bar * BAR,
         p_launch_exit_pa=h.launch_exit_pressure_bar * BAR,
@@ -316,6 +319,9 @@ class CompiledCalibration:
     p_restart_pa: float
     p_crank_pa: float
     p_launch_pa: float
+    p0v0_j: float
+    takeover_min_stretch_s: float
+    engine_min_run_ticks: int
     p_launch_exit_pa: float
     hydraulics: bool
     start_stop: bool

@@ -23,17 +23,30 @@ class Timers:
     | active_faults | bitmask | :class:`~controller.modes.Fault` bits whose reaction is in force |
     | | | (confirmed and not yet healed, or latched): limp home |
     | hydraulics_inhibited | bool | a sequencing fault degraded the bus to engine only for a while |
+    | engine_run_ticks | tick | ticks the engine has run without a break (0 while it is not) |
+    | vehicle_accel_mps2 | m/s^2 | the last tick's filtered acceleration estimate (0 in neutral) |
     """
 
-    __slots__ = ("active_faults", "hydraulics_inhibited", "ticks_in_mode")
+    __slots__ = (
+        "active_faults",
+        "engine_run_ticks",
+        "hydraulics_inhibited",
+        "ticks_in_mode",
+        "vehicle_accel_mps2",
+    )
 
     def __init__(self) -> None:
         self.ticks_in_mode = 0
+        self.engine_run_ticks = 0
+        self.vehicle_accel_mps2 = 0.0
         self.active_faults = 0
         self.hydraulics_inhibited = False
 
 
 Guard = Callable[[SensorFrame, CompiledCalibration, Timers], bool]
+
+_GAMMA = 1.4  # nitrogen's ratio of specific heats
+_GAMMA_EXP = (_GAMMA - 1.0) / _GAMMA
 
 
 def _z(f: SensorFrame, c: CompiledCalibration) -> float:
@@ -240,6 +253,50 @@ def hydraulic_demand_ok(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bo
     )
 
 
+def hydraulic_stretch_worth_a_stop(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """Stopping the running engine for hydraulic drive commits to a restart when the
+    accumulator reaches its exit pressure: only when its energy down to that pressure (the gas
+    expanding adiabatically, pV = p0 V0) carries the power the P/M would give now (the wheel
+    power the pedal asks, in any gear or none, plus the drag and accessories of the engine it
+    turns) for at least takeover_min_stretch_s. A dynamic start from a C1-open
+    braking tier pumps the accumulator just above the launch pressure; as the driver eased off
+    after the start (pedal 0.35-0.45 at 15-24 km/h in 2nd, 70-100 kW) engine drive stopped the
+    engine for 1.3-3.3 s of hydraulic drive and restarted it: two starts per dip (campaign
+    trips 0325, 0404: 15.3 and 10.3 starts/km against bounds of 12.2 and 8.15). A driver easing
+    off towards a stop asks little power and still hands over (trip 0002)."""
+    horizon = c.takeover_min_stretch_s
+    if horizon <= 0.0:
+        return True
+    p = f.accumulator_pressure_pa
+    if p <= c.p_launch_exit_pa:
+        return False
+    v = f.vehicle_speed_mps
+    # the wheel power the pedal asks (no gear needed: mid-shift, in neutral, too) and the
+    # engine the P/M turns, at the gearbox input speed (in neutral: the engine's own)
+    w = c.gearbox_input_radps(v, f.gear) if f.gear >= 1 else f.engine_speed_radps
+    wheel_w = c.wheel_torque_demand_nm(v, f.accel_pedal) * v / (c.wheel_radius_m * c.eta_driveline)
+    power_w = wheel_w + (c.drag_nm_at(w) + c.accessory_nm_at(w, False)) * w
+    # a stretch of seconds against a gas time constant of tens: the gas expands adiabatically
+    # (nitrogen, gamma 1.4), 0.7 of the isothermal work over 180 -> 150 bar; pV = p0 V0
+    energy_j = c.p0v0_j / (_GAMMA - 1.0) * (1.0 - (c.p_launch_exit_pa / p) ** _GAMMA_EXP)
+    return energy_j >= power_w * horizon
+
+
+def hydraulic_drive_can_carry(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """Hydraulic drive would not end at once (hydraulic_drive_should_end false): a launch from
+    rest into it only then. A crush-loaded bus on +7.5 % at 180 bar with the pedal floored:
+    the launch could not hold the bus, ended at rest for engine drive with the engine off,
+    which fell back to standstill, which launched hydraulically again, every 0.3 s for the rest
+    of the trip, rolling back (847 ticks of reverse motion, 43 % short, campaign trip-12-0413;
+    the same on 0222); refused, standstill starts the engine and the bus launches on it."""
+    return not hydraulic_drive_should_end(f, c, t)
+
+
+def engine_ran_long_enough(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """The running engine has run for at least engine_min_run_s since it started."""
+    return t.engine_run_ticks >= c.engine_min_run_ticks
+
+
 def hydraulic_drive_should_end(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """Accumulator drained to its exit pressure, too fast, or more demand than the P/M has."""
     if f.accumulator_pressure_pa < c.p_launch_exit_pa or f.vehicle_speed_mps > c.hd_max_mps:
@@ -354,16 +411,22 @@ def regen_spares_engine(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bo
 
 
 def braking_stops_the_bus(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    """The deceleration the brake pedal asks for brings the bus to rest within
+    """Braking, the bus decelerates (measured) fast enough to come to rest within
     regen_stop_horizon_s: a stop, not a tap. The engine stops at rest anyway, so idling it
     through friction braking saves no start and loses what regeneration would store: a stop from
     11 km/h in 2nd, 0.5 s after a dynamic start, went by friction alone and the next launch, on
-    +7.7 %, was 10 bar short (campaign trip-12-0002). A creeping driver's taps (0.3 m/s^2 at 6
-    km/h: 5-6 s to rest) stay taps."""
+    +7.7 %, was 10 bar short (campaign trip-12-0002). The measured deceleration, not the
+    pedal's: on a downhill creep the brake holds the speed (trips 0410, 0342: 17 s at 4-5 km/h
+    on -4.3 %), and a creeping driver's taps (0.3 m/s^2 at 6 km/h) stay taps."""
     horizon = c.regen_stop_horizon_s
     if horizon <= 0.0 or f.brake_pedal < c.brake_on:
         return False
-    return f.vehicle_speed_mps <= c.decel_demand_mps2(f.brake_pedal) * horizon
+    if f.accumulator_pressure_pa < c.p_restart_pa:
+        # at rest the P/M would crank the stopped engine again for the reserve at once
+        # (hydraulic_restart_wanted): 3 starts in 16 m instead of 2 (trip 0153)
+        return False
+    decel = -t.vehicle_accel_mps2
+    return decel > 0.0 and f.vehicle_speed_mps <= decel * horizon
 
 
 def c1_relock_due(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:

@@ -68,7 +68,12 @@ TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "hydraulic_launch",
         "source": M.STANDSTILL,
         "dest": M.HYDRAULIC_DRIVE,
-        "conditions": [g.dwell_elapsed, g.accel_pressed, g.hydraulic_launch_ready],
+        "conditions": [
+            g.dwell_elapsed,
+            g.accel_pressed,
+            g.hydraulic_launch_ready,
+            g.hydraulic_drive_can_carry,
+        ],
     },
     {
         "trigger": "hydraulic_restart",
@@ -303,6 +308,8 @@ TRANSITIONS: list[dict[str, Any]] = [
             g.accel_pressed,
             g.hydraulic_launch_ready,
             g.hydraulic_demand_ok,
+            g.hydraulic_stretch_worth_a_stop,
+            g.engine_ran_long_enough,
             g.c0_locked,
         ],
     },

@@ -181,6 +181,11 @@ class SupervisoryController:
         policy.step(faults.confirmed, faults.pending)
         timers.active_faults = policy.active
         timers.hydraulics_inhibited = inhibited = policy.hydraulics_inhibited
+        timers.engine_run_ticks = timers.engine_run_ticks + 1 if f.engine_running else 0
+        d = self._derived  # still the last tick's: its acceleration estimate
+        timers.vehicle_accel_mps2 = (
+            d.accel_radps2 * c.wheel_radius_m / d.ratio if d.ratio > 0.0 else 0.0
+        )
         # the mode machine: the first transition of the current mode whose guards all hold
         mode: Mode = self._model.state
         for conds, trigger, _dest in self._table[mode]:

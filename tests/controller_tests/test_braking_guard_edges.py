@@ -219,20 +219,29 @@ def test_regen_spares_engine_at_the_relock_speed_or_with_the_engine_off() -> Non
 
 
 def test_regen_spares_engine_below_the_relock_speed_for_a_braking_to_rest() -> None:
-    """Below the relock speed with the engine running: regeneration when the pedal's
-    deceleration brings the bus to rest within regen_stop_horizon_s (campaign trip-12-0002),
-    not for a lighter brake, not with the horizon at 0, never below the brake-on threshold."""
+    """Below the relock speed with the engine running: regeneration when the bus, braked,
+    decelerates (measured) to rest within regen_stop_horizon_s (campaign trip-12-0002); not
+    while it holds its speed (a downhill creep's brake, trips 0410, 0342), not with the
+    horizon at 0, not below the brake-on threshold, not below the restart pressure (trip 0153)."""
     w = C.gearbox_input_radps(BRAKING.vehicle_speed_mps, BRAKING.gear)
     crawl = replace(C, c1_relock_radps=_up(w))  # BRAKING is below the relock speed
-    decel = C.decel_demand_mps2(BRAKING.brake_pedal)
+    decel = 0.8
     t_rest = BRAKING.vehicle_speed_mps / decel
-    cals = tuple(replace(crawl, regen_stop_horizon_s=h) for h in (_down(t_rest), _up(t_rest)))
-    assert C.regen_stop_horizon_s > 0.0
-    assert _at(g.regen_spares_engine, BRAKING, cals) == (False, True)
-    assert _at(g.braking_stops_the_bus, BRAKING, cals) == (False, True)
-    assert not g.regen_spares_engine(BRAKING, replace(cals[1], regen_stop_horizon_s=0.0), Timers())
-    light = replace(BRAKING, brake_pedal=_down(C.brake_on))
-    assert not g.braking_stops_the_bus(light, replace(cals[1], regen_stop_horizon_s=1e9), Timers())
+    t = Timers()
+    t.vehicle_accel_mps2 = -decel
+    assert C.regen_stop_horizon_s > 0.0 and BRAKING.accumulator_pressure_pa >= C.p_restart_pa
+    for h, expected in ((0.999 * t_rest, False), (1.001 * t_rest, True)):
+        c = replace(crawl, regen_stop_horizon_s=h)
+        assert g.regen_spares_engine(BRAKING, c, t) is expected
+        assert g.braking_stops_the_bus(BRAKING, c, t) is expected
+    c = replace(crawl, regen_stop_horizon_s=1e9)
+    assert g.braking_stops_the_bus(BRAKING, c, t)
+    assert not g.braking_stops_the_bus(BRAKING, replace(c, regen_stop_horizon_s=0.0), t)
+    assert not g.braking_stops_the_bus(replace(BRAKING, brake_pedal=_down(C.brake_on)), c, t)
+    low = replace(BRAKING, accumulator_pressure_pa=_down(C.p_restart_pa))
+    assert not g.braking_stops_the_bus(low, c, t)
+    steady = Timers()  # holding its speed: no deceleration measured
+    assert not g.braking_stops_the_bus(BRAKING, c, steady)
 
 
 def test_c1_relock_due_below_the_relock_speed_moving_forwards_in_gear() -> None:

@@ -194,27 +194,43 @@ CASES: dict[str, tuple[Mode, Case, dict[str, Case]]] = {
         {
             "dwell_elapsed": (HANDOVER, SHORT),
             "accel_pressed": (replace(HANDOVER, accel_pedal=0.5 * C.accel_on), LONG),
-            "hydraulic_launch_ready": (replace(HANDOVER, accumulator_pressure_pa=P_LOW), LONG),
-            "hydraulic_demand_ok": (replace(HANDOVER, accel_pedal=1.0), LONG),
+            # just under the launch pressure with a light pedal: the stretch would be long enough
+            "hydraulic_launch_ready": (
+                replace(HANDOVER, accel_pedal=0.03, accumulator_pressure_pa=C.p_launch_pa - 1e5),
+                LONG,
+            ),
+            # full: the floored pedal asks more than 0.8 of the P/M, not more than it stores
+            "hydraulic_demand_ok": (
+                replace(HANDOVER, accel_pedal=1.0, accumulator_pressure_pa=C.p_max_pa),
+                LONG,
+            ),
+            "hydraulic_stretch_worth_a_stop": (replace(HANDOVER, accel_pedal=0.3), LONG),
+            "engine_ran_long_enough": (HANDOVER, LONG),
             "c0_locked": (replace(HANDOVER, c0_locked=False), LONG),
         },
     ),
 }
 
 
-def _first_trigger(mode: Mode, f: SensorFrame, ticks: int) -> str | None:
+RUN = 10 * C.engine_min_run_ticks  # the engine's run time since it started (ticks)
+JUST_STARTED = C.engine_min_run_ticks // 2
+
+
+def _first_trigger(mode: Mode, f: SensorFrame, ticks: int, run: int = RUN) -> str | None:
     ctl = SupervisoryController(C)
     ctl._machine.set_state(mode)
     ctl.timers.ticks_in_mode = ticks
+    ctl.timers.engine_run_ticks = run - 1 if f.engine_running else 0  # the tick counts itself
     fired: list[str] = []
     ctl.add_transition_listener(lambda trigger, source, dest: fired.append(trigger))
     ctl.step(f)
     return fired[0] if fired else None
 
 
-def _holds(name: str, f: SensorFrame, ticks: int) -> bool:
+def _holds(name: str, f: SensorFrame, ticks: int, run: int = RUN) -> bool:
     t = Timers()
     t.ticks_in_mode = ticks
+    t.engine_run_ticks = run if f.engine_running else 0
     return bool(getattr(g, name)(f, C, t))
 
 
@@ -232,6 +248,7 @@ def test_row_fires_on_its_frame(row: str) -> None:
 def test_each_condition_is_needed_alone(row: str, condition: str) -> None:
     source, _, alone = CASES[row]
     f, ticks = alone[condition]
+    run = JUST_STARTED if condition == "engine_ran_long_enough" else RUN
     for name in alone:  # the row's conditions as declared (machine.py)
-        assert _holds(name, f, ticks) == (name != condition), name
-    assert _first_trigger(source, f, ticks) != row
+        assert _holds(name, f, ticks, run) == (name != condition), name
+    assert _first_trigger(source, f, ticks, run) != row
