@@ -298,7 +298,12 @@ def engine_ran_long_enough(f: SensorFrame, c: CompiledCalibration, t: Timers) ->
 
 
 def hydraulic_drive_should_end(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    """Accumulator drained to its exit pressure, too fast, or more demand than the P/M has."""
+    """Accumulator drained to its exit pressure, too fast, or more demand than the P/M has:
+    the carrier demand plus what the P/M spends on the unfuelled engine it turns (drag, the
+    accessories from idle speed) above hd_max_torque_fraction of its torque. Without the
+    engine's share a floored pedal at 185-220 bar kept hydraulic drive on with the P/M netting
+    half the engine's torque, and vehicle-limited trips fell 1.1-1.5 % behind the conventional
+    bus (campaign trips 0182, 0489, 0028, 0250)."""
     if f.accumulator_pressure_pa < c.p_launch_exit_pa or f.vehicle_speed_mps > c.hd_max_mps:
         return True
     ratio = c.overall_ratio(f.gear)
@@ -307,6 +312,9 @@ def hydraulic_drive_should_end(f: SensorFrame, c: CompiledCalibration, t: Timers
     carrier_nm = c.wheel_torque_demand_nm(f.vehicle_speed_mps, f.accel_pedal) / (
         ratio * c.eta_driveline
     )
+    # the P/M also turns the unfuelled engine: its drag and accessories come off what it has
+    we = f.engine_speed_radps
+    carrier_nm += c.drag_nm_at(we) + c.accessory_nm_at(we, f.engine_running)
     return carrier_nm > c.hd_max_torque_fraction * c.pm_max_ring_nm(f.accumulator_pressure_pa)
 
 

@@ -10,6 +10,7 @@ not fixed yet are listed in docs/campaign.md (Findings).
 | 0002 | hydraulic launches short of the demand by the P/M's friction (70 N m) | P/M loss feed-forward in hydraulic drive |
 | 0019 | a hop's dip at 5 km/h after braking in 3rd: 3 -> 2 -> 1, two torque interruptions in 1.5 s (1.32 % short once the P/M feed-forward was in) | skip downshifts (``controller.gears``) |
 | 0149, 0308 | creep blips launched hydraulically fell behind the conventional bus's C0 launch (1.53 and 1.07 %): hydraulic drive fed forward only the engine's drag, not the inertia of the engine, coupler and P/M rotor it accelerates with the bus (about 2 kg m^2 at the carrier) nor the accessories' belt torque once the engine turns at idle speed | ``coupled_load_nm`` in hydraulic drive |
+| 0182 | a floored pedal kept hydraulic drive on at 185-220 bar although the P/M, once it had turned the unfuelled engine (drag, accessories), netted half the engine's torque: vehicle-limited trips 1.1-1.5 % behind | the exit line (``hydraulic_drive_should_end``) counts the engine the P/M turns |
 | 0080 | crush load at rest on +7.3 %, accumulator drained, full pedal: neither way out of hydraulic drive held (the demand made "can run coupled" true, nothing turned the engine to firing speed); stood at p_min to the end | ``dynamic_start_out_of_reach`` guards ``hydraulic_drive_ends_at_crawl`` |
 
 Found by the 500-trip campaign of seed 12 (the faults and invariant violations left there):
@@ -194,6 +195,16 @@ def test_trip_0149_a_hydraulic_creep_blip_keeps_up_with_the_conventional_bus() -
 def test_trip_0308_a_crush_loaded_creep_launch_keeps_up_with_the_conventional_bus() -> None:
     """19 m, crush load, -0.9 %: one hydraulic launch to 6.7 km/h, 1.07 % short at 50e47ec."""
     verdict, _ = _campaign_trip(308)
+    assert verdict.ok, (verdict.failed, verdict.values)
+
+
+@pytest.mark.slow
+def test_trip_0182_a_floored_hydraulic_launch_hands_over_to_the_engine() -> None:
+    """The built-in CBD stretched x0.70 (no shared file), 4.7 t of passengers, flat,
+    vehicle-limited: at full pedal hydraulic drive stayed on at 185-220 bar with the P/M netting
+    half the engine's torque once it had turned the unfuelled engine (its drag and accessories
+    were not in the exit line), 1.37 % short at 50e47ec."""
+    verdict, _ = _campaign_trip(182)
     assert verdict.ok, (verdict.failed, verdict.values)
 
 

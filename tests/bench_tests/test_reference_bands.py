@@ -32,14 +32,15 @@ COUNT_BAND_MIN = 3
 # 12's first integration): cbd 46.41 %, 15/3/17, 14 starts; manhattan 50.50 %, 58/37/47, 43;
 # ocbc 40.45 %, 103/52/74, 72. (With the neutral refusal of hydraulic_demand_ok, taken out
 # again at 63b1827, Manhattan had 35 starts and OCBC 54.) Re-centred on branch i16b (hydraulic
-# drive's coupled-load feed-forward; engine drive stops the engine for hydraulic drive only once
-# it has run 5 s and when the accumulator carries the pedal's power for 4 s; regeneration takes
-# a crawl braking to rest): fewer stop-restart pairs, so fewer C2 engagements and starts. At
-# 63b1827: cbd 45.73 %, 15/3/17, 14; manhattan 50.33 %, 57/41/47, 43; ocbc 40.06 %, 101/51/76, 70.
+# drive's coupled-load feed-forward and exit line; engine drive stops the engine for hydraulic
+# drive only once it has run 5 s and when the accumulator carries the pedal's power for 4 s;
+# regeneration takes a crawl braking to rest): fewer stop-restart pairs, so fewer C2
+# engagements and starts. At 63b1827: cbd 45.73 %, 15/3/17, 14; manhattan 50.33 %, 57/41/47,
+# 43; ocbc 40.06 %, 101/51/76, 70.
 CENTRES = {
-    "cbd": (43.96, {"c0": 15, "c1": 6, "c2": 18}, 14),
-    "manhattan": (50.00, {"c0": 53, "c1": 38, "c2": 37}, 33),
-    "ocbc": (39.96, {"c0": 95, "c1": 52, "c2": 60}, 48),
+    "cbd": (45.76, {"c0": 15, "c1": 3, "c2": 17}, 14),
+    "manhattan": (50.19, {"c0": 52, "c1": 36, "c2": 39}, 29),
+    "ocbc": (37.86, {"c0": 93, "c1": 51, "c2": 59}, 48),
 }
 
 

@@ -202,6 +202,9 @@ def test_overall_ratio_below_one_is_still_a_gear() -> None:
     fr = _solve(lambda x: x * pm, carrier, carrier / pm)
     cals = tuple(replace(OVERDRIVE, hd_enter_torque_fraction=x) for x in fr)
     assert _on(g.hydraulic_demand_ok, slow, cals) == (False, True, True)
+    # the exit line also counts what the P/M spends on the engine it turns
+    end = carrier + _turned_engine_nm(slow, OVERDRIVE)
+    fr = _solve(lambda x: x * pm, end, end / pm)
     cals = tuple(replace(OVERDRIVE, hd_max_torque_fraction=x) for x in fr)
     assert _on(g.hydraulic_drive_should_end, slow, cals) == (True, False, False)
 
@@ -218,8 +221,18 @@ def test_hydraulic_entry_demand_up_to_its_fraction_of_the_pm() -> None:
     assert _on(g.hydraulic_demand_ok, HYDRAULIC, cals) == (False, True, True)
 
 
+def _turned_engine_nm(f: SensorFrame, c: CompiledCalibration) -> float:
+    """What the P/M spends on the engine it turns: its drag and, at idle speed, accessories."""
+    return c.drag_nm_at(f.engine_speed_radps) + c.accessory_nm_at(
+        f.engine_speed_radps, f.engine_running
+    )
+
+
 def test_hydraulic_drive_ends_above_its_fraction_of_the_pm() -> None:
-    carrier = _carrier_nm(HYDRAULIC)
+    """The demand plus the engine the P/M turns against the fraction of its torque (trips
+    0182, 0489, 0028: at full pedal the P/M at 185-220 bar netted half the engine's torque)."""
+    carrier = _carrier_nm(HYDRAULIC) + _turned_engine_nm(HYDRAULIC, C)
+    assert _turned_engine_nm(HYDRAULIC, C) > 0.0
     pm = C.pm_max_ring_nm(HYDRAULIC.accumulator_pressure_pa)
     fr = _solve(lambda x: x * pm, carrier, carrier / pm)
     cals = tuple(replace(C, hd_max_torque_fraction=x) for x in fr)
