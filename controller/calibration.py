@@ -111,6 +111,21 @@ class Vehicle(_Section):
     pm_inertia_kgm2: float = F(0.001, 2, "kg m^2", "P/M rotor inertia (C2 open: its shaft alone)")
     pm_displacement_lag_s: float = F(0, 1, "s", "P/M displacement actuator time constant")
     engine_inertia_kgm2: float = F(0.1, 10, "kg m^2", "Engine inertia with flywheel (sun side)")
+    coupler_inertia_kgm2: float = F(
+        0,
+        5,
+        "kg m^2",
+        "Coupler inertia at the carrier with C1 locked (sun, ring, carrier, planets): what the "
+        "P/M accelerates with the engine in hydraulic drive",
+    )
+    accessory_power_w: float = F(
+        0,
+        50000,
+        "W",
+        "Estimated crank power of the belt-driven accessories while the engine turns at idle "
+        "speed or above (fan, alternator, compressor); fed forward where the P/M turns the "
+        "unfuelled engine",
+    )
     engine_idle_speed_rpm: float = F(400, 1200, "rpm", "Engine idle speed")
     engine_max_speed_rpm: float = F(1500, 4000, "rpm", "Engine maximum speed")
     engine_firing_speed_rpm: float = F(100, 800, "rpm", "Speed above which fuelling fires it")
@@ -170,6 +185,7 @@ class Accumulator(_Section):
     min_pressure_bar: float = F(10, 400, "bar", "Working minimum p_min: never motor at or below")
     max_pressure_bar: float = F(10, 450, "bar", "Working maximum p_max: never pump at or above")
     relief_pressure_bar: float = F(10, 450, "bar", "Relief valve cracking pressure")
+    gas_volume_l: float = F(1, 2000, "L", "Gas volume at the pre-charge pressure (bladder size)")
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -369,6 +385,30 @@ class Hydraulics(_Section):
     crank_min_pressure_bar: float = F(0, 450, "bar", "Hydraulic (P/M) cranking needs this much")
     launch_min_pressure_bar: float = F(0, 450, "bar", "Hydraulic drive may start at or above this")
     launch_exit_pressure_bar: float = F(0, 450, "bar", "Hydraulic drive ends below this")
+    engine_min_run_s: float = Field(
+        0.0,
+        ge=0,
+        le=60,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description=(
+            "Engine drive stops the running engine for hydraulic drive only once it has run this "
+            "long since it started; 0: at once"
+        ),
+    )
+    takeover_min_stretch_s: float = Field(
+        0.0,
+        ge=0,
+        le=60,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description=(
+            "Engine drive stops the running engine for hydraulic drive only when the "
+            "accumulator's energy down to the exit pressure (the gas expanding adiabatically) "
+            "covers the power the P/M would give (the demand and the engine it turns) for at "
+            "least this long; 0: no such check"
+        ),
+    )
     motoring_cutoff_margin_bar: float = F(
         0.1, 50, "bar", "Motoring modes end this far above min_pressure (p_min)"
     )
@@ -485,6 +525,19 @@ class Braking(_Section):
         description=(
             "A C1-open tier hands over to the high tier (C1 locked again) once the gearbox input "
             "falls below this, while the engine could still be governed to it (above idle)"
+        ),
+    )
+    regen_stop_horizon_s: float = Field(
+        0.0,
+        ge=0,
+        le=20,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "s"},
+        description=(
+            "Below the C1-relock speed a running engine idles through friction braking (brake "
+            "taps at a creep), except when the bus, braked, decelerates to rest within this "
+            "time (speed over its measured deceleration): the engine would stop at rest anyway, "
+            "so regeneration takes the braking; 0: never"
         ),
     )
     overrun_fuel_hold_s: float = Field(
@@ -605,6 +658,13 @@ class Control(_Section):
     )
     hybrid_speed_gain_nm_per_radps: float = F(
         0, 1000, "N m/(rad/s)", "Hybrid drive: extra ring torque per rad/s engine over-speed"
+    )
+    acceleration_filter_s: float = F(
+        0.001,
+        1,
+        "s",
+        "Time constant of the gearbox-input acceleration estimate (the inertia feed-forward of "
+        "hydraulic drive)",
     )
 
 

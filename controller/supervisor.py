@@ -127,6 +127,7 @@ class SupervisoryController:
         self.faults.reset()
         self.fault_policy.reset()
         self.hill_hold.reset()
+        self._derived.reset()
         self._policy.reset()
         self._seq.reset()
         self._sync.reset()
@@ -181,6 +182,11 @@ class SupervisoryController:
         policy.step(faults.confirmed, faults.pending)
         timers.active_faults = policy.active
         timers.hydraulics_inhibited = inhibited = policy.hydraulics_inhibited
+        timers.engine_run_ticks = timers.engine_run_ticks + 1 if f.engine_running else 0
+        d = self._derived  # still the last tick's: its acceleration estimate
+        timers.vehicle_accel_mps2 = (
+            d.accel_radps2 * c.wheel_radius_m / d.ratio if d.ratio > 0.0 else 0.0
+        )
         # the mode machine: the first transition of the current mode whose guards all hold
         mode: Mode = self._model.state
         for conds, trigger, _dest in self._table[mode]:

@@ -38,10 +38,19 @@ COUNT_BAND_MIN = 3
 # OCBC 51 -> 32), regen recovery up (Manhattan 50.33 -> 52.95 %, OCBC 40.06 -> 41.54 %); CBD
 # unchanged. Measured with the same command at i16d; before, at 7b665d2 (63b1827's centres):
 # cbd 45.73 %, 15/3/17, 14; manhattan 50.33 %, 57/41/47, 43; ocbc 40.06 %, 101/51/76, 70.
+# Re-centred on branch i16b (hydraulic
+# drive's coupled-load feed-forward and exit line; engine drive stops the engine for hydraulic
+# drive only once it has run 5 s and when the accumulator carries the pedal's power for 4 s;
+# regeneration takes a crawl braking to rest): fewer stop-restart pairs, so fewer C2
+# engagements and starts. At 63b1827: cbd 45.73 %, 15/3/17, 14; manhattan 50.33 %, 57/41/47,
+# 43; ocbc 40.06 %, 101/51/76, 70.
+# On i16b alone: manhattan 50.19 %, 52/36/39, 29; ocbc 37.86 %, 93/51/59, 48. Both merged on
+# main (measured there with the same command): the two together, each cycle inside both
+# branches' bands except C1, which follows i16d's braking rule.
 CENTRES = {
-    "cbd": (45.73, {"c0": 15, "c1": 3, "c2": 17}, 14),
-    "manhattan": (52.95, {"c0": 55, "c1": 13, "c2": 45}, 38),
-    "ocbc": (41.54, {"c0": 97, "c1": 32, "c2": 76}, 71),
+    "cbd": (45.76, {"c0": 15, "c1": 3, "c2": 17}, 14),
+    "manhattan": (52.48, {"c0": 51, "c1": 15, "c2": 37}, 32),
+    "ocbc": (38.18, {"c0": 88, "c1": 33, "c2": 56}, 49),
 }
 
 

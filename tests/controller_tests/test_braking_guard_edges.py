@@ -208,11 +208,38 @@ def test_c1_relockable_at_the_c1_open_minimum_speed() -> None:
 
 def test_regen_spares_engine_at_the_relock_speed_or_with_the_engine_off() -> None:
     w = C.gearbox_input_radps(BRAKING.vehicle_speed_mps, BRAKING.gear)
-    cals = _around("c1_relock_radps", w)
+    # a tap: no stop horizon (the braking to rest is the next test's)
+    cals = tuple(replace(c, regen_stop_horizon_s=0.0) for c in _around("c1_relock_radps", w))
     assert BRAKING.engine_running
     assert _at(g.regen_spares_engine, BRAKING, cals) == (True, True, False)
     off = replace(BRAKING, engine_running=False, engine_speed_radps=0.0)
     assert _at(g.regen_spares_engine, off, cals) == (True, True, True)
+
+
+def test_regen_spares_engine_below_the_relock_speed_for_a_braking_to_rest() -> None:
+    """Below the relock speed with the engine running: regeneration when the bus, braked,
+    decelerates (measured) to rest within regen_stop_horizon_s (campaign trip-12-0002); not
+    while it holds its speed (a downhill creep's brake, trips 0410, 0342), not with the
+    horizon at 0, not below the brake-on threshold, not below the restart pressure (trip 0153)."""
+    w = C.gearbox_input_radps(BRAKING.vehicle_speed_mps, BRAKING.gear)
+    crawl = replace(C, c1_relock_radps=_up(w))  # BRAKING is below the relock speed
+    decel = 0.8
+    t_rest = BRAKING.vehicle_speed_mps / decel
+    t = Timers()
+    t.vehicle_accel_mps2 = -decel
+    assert C.regen_stop_horizon_s > 0.0 and BRAKING.accumulator_pressure_pa >= C.p_restart_pa
+    for h, expected in ((0.999 * t_rest, False), (1.001 * t_rest, True)):
+        c = replace(crawl, regen_stop_horizon_s=h)
+        assert g.regen_spares_engine(BRAKING, c, t) is expected
+        assert g.braking_stops_the_bus(BRAKING, c, t) is expected
+    c = replace(crawl, regen_stop_horizon_s=1e9)
+    assert g.braking_stops_the_bus(BRAKING, c, t)
+    assert not g.braking_stops_the_bus(BRAKING, replace(c, regen_stop_horizon_s=0.0), t)
+    assert not g.braking_stops_the_bus(replace(BRAKING, brake_pedal=_down(C.brake_on)), c, t)
+    low = replace(BRAKING, accumulator_pressure_pa=_down(C.p_restart_pa))
+    assert not g.braking_stops_the_bus(low, c, t)
+    steady = Timers()  # holding its speed: no deceleration measured
+    assert not g.braking_stops_the_bus(BRAKING, c, steady)
 
 
 def test_c1_relock_due_below_the_relock_speed_moving_forwards_in_gear() -> None:

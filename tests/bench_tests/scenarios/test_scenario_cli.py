@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from bench.cli import scenario as scenario_cli
+from controller.machine import TRANSITIONS
 from controller.scenario_file import scenario_paths
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -142,7 +143,9 @@ def test_results_file_holds_transitions_and_mode_time(tmp_path: Path) -> None:
     assert fired["hydraulic_launch"] == {"STANDSTILL": {"HYDRAULIC_DRIVE": 1}}
     assert fired["key_switched_on"] == {"OFF": {"STANDSTILL": 1}}
     assert sum(entry["mode_time_s"].values()) == pytest.approx(entry["ticks"] * 0.01)
-    assert "TTT" in entry["condition_vectors"]["hydraulic_launch"]
+    # The transition fired, so the vector with every one of its conditions true was seen.
+    (launch,) = [t for t in TRANSITIONS if t["trigger"] == "hydraulic_launch"]
+    assert "T" * len(launch["conditions"]) in entry["condition_vectors"]["hydraulic_launch"]
 
 
 def test_calibration_flag_replaces_each_scenarios_own(
