@@ -458,6 +458,20 @@ class CompiledCalibration:
             or carrier_demand_nm >= self.coupled_min_nm
         )
 
+    def lug_limited(self, gearbox_input_radps: float, carrier_demand_nm: float) -> bool:
+        """Whether the engine locked to the gearbox input (C0 locked) below the launch speed
+        gives less torque at full throttle than it would through a slipping C0 held at the
+        launch speed (the launch law's ceiling, 0.9 x its full torque there) for this demand:
+        then C0 slips, as the conventional bus launches. A crush-loaded bus on +7.5 %, handed
+        from hydraulic drive to the engine at 4.4 km/h in 1st, lugged the locked engine at
+        530-860 rpm for 3 s (10.1 kN m at the wheels) while the conventional bus, slipping C0
+        with the engine at 1,000 rpm, had 15.5 kN m (campaign trip-12-0413)."""
+        if gearbox_input_radps >= self.launch_radps:
+            return False
+        ask = self.launch_gain * carrier_demand_nm
+        slip = self.engine_drive_nm(gearbox_input_radps)
+        return self.wot_nm_at(gearbox_input_radps) < (ask if ask < slip else slip)
+
     def wheel_torque_demand_nm(self, speed_mps: float, accel_pedal: float) -> float:
         return interp2(
             self.pm_speed_axis_mps, self.pm_pedal_axis, self.pm_torque_nm, speed_mps, accel_pedal
@@ -467,6 +481,29 @@ class CompiledCalibration:
         """Ring torque at full displacement for this accumulator pressure."""
         dp = pressure_pa - self.reservoir_pa
         return self.k_pm_nm_per_pa * dp if dp > 0.0 else 0.0
+
+    def pm_drive_nm(self, pressure_pa: float, engine_speed_radps: float) -> float:
+        """The carrier torque hydraulic drive can give at this pressure: the P/M at full
+        displacement less its own friction (pm_loss_feedforward) and the drag of the unfuelled
+        engine it turns (as the hydraulic-drive law feeds them forward)."""
+        return self.pm_max_ring_nm(pressure_pa) * (1.0 - self.pm_loss_x) - self.drag_nm_at(
+            engine_speed_radps
+        )
+
+    def engine_drive_nm(self, gearbox_input_radps: float) -> float:
+        """The carrier torque the engine can give at this gearbox input speed: at full throttle
+        with C0 locked from the launch speed up, below it through a slipping C0 with the engine
+        held at the launch speed (the launch law's ceiling, 0.9 x its full torque there)."""
+        if gearbox_input_radps >= self.launch_radps:
+            return self.wot_nm_at(gearbox_input_radps)
+        return 0.9 * self.wot_nm_at(self.launch_radps)
+
+    def pm_launch_capable(self, pressure_pa: float) -> bool:
+        """The P/M at this pressure, from rest in 1st gear, gives at least the launch hold
+        torque at the wheels (launch_hold_torque_nm: what holds the design grade with a crush
+        load) beyond the engine's breakaway drag and its own friction."""
+        ratio = self.overall_ratio(1) * self.eta_driveline
+        return self.pm_drive_nm(pressure_pa, 0.0) * ratio >= self.launch_hold_nm
 
     def operating_speed_radps(self, engine_torque_nm: float) -> float:
         return interp1(self.ol_torque_nm, self.ol_speed_radps, engine_torque_nm)

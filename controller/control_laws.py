@@ -154,6 +154,7 @@ class StandstillPolicy:
             if (
                 start_stop
                 and p >= c.p_launch_pa
+                and c.pm_launch_capable(p)
                 and not d.accel_on
                 and self.stopped_ticks >= c.engine_stop_delay_ticks
             ):

@@ -162,6 +162,32 @@ def hydraulic_launch_ready(f: SensorFrame, c: CompiledCalibration, t: Timers) ->
     )
 
 
+def hydraulic_launch_holds_grade(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """The P/M at this pressure can launch the bus from rest: in 1st gear it gives at least the
+    launch hold torque at the wheels (what holds the design grade with a crush load), beyond
+    the breakaway drag of the engine it turns and its own friction. Less, and the conventional
+    bus's way is taken: the engine launches through C0 slip. At 170 bar (the launch threshold)
+    a crush-loaded bus on +7.5 % did not move in hydraulic drive: standstill, hydraulic launch,
+    engine drive (nothing turned the engine) and back to standstill every 0.6 s for 4.6 s
+    while the conventional bus drove off (campaign trip-12-0413)."""
+    return c.pm_launch_capable(f.accumulator_pressure_pa)
+
+
+def hydraulic_demand_carried(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """The demand is within what hydraulic drive carries (its own exit line,
+    hydraulic_drive_max_torque_fraction of the P/M): a launch is not made into hydraulic drive
+    that would end on its first tick. Without it a bus held on +7.5 % at full pedal launched
+    hydraulically at 178 bar, did not move, hydraulic drive ended (nothing turned the engine),
+    engine drive went back to standstill and standstill launched hydraulically again: 7 times
+    in 2.2 s (trip-12-0413)."""
+    ratio = c.overall_ratio(f.gear)
+    if ratio <= 0.0:
+        return True
+    return _carrier_demand_nm(f, c) <= c.hd_max_torque_fraction * c.pm_max_ring_nm(
+        f.accumulator_pressure_pa
+    )
+
+
 def hydraulic_restart_wanted(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """Engine off, the P/M can crank it, and it is needed (driver wants to go, or the reserve
     for a later hydraulic restart is running out)."""

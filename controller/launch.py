@@ -71,14 +71,18 @@ def c0_launch(
             return 0.0, None
         if w_gbin < 1.02 * c.stall_radps:
             return 0.0, None
-        return 1.0, None
-    # slipping already: held down to accel_off (hysteresis against accel_on)
-    if releasing or not (d.accel_on or (prev > 0.0 and f.accel_pedal >= c.accel_off)):
+        if not (f.engine_running and d.accel_on and c.lug_limited(w_gbin, d.carrier_demand_nm)):
+            return 1.0, None
+        # lugging below the launch speed gives less than a slip launch would: C0 slips and
+        # the engine is held at the launch speed (the slip law below)
+    elif releasing or not (d.accel_on or (prev > 0.0 and f.accel_pedal >= c.accel_off)):
+        # slipping already: held down to accel_off (hysteresis against accel_on)
         return 0.0, None
-    if (
+    elif (
         abs(we - w_gbin) <= c.slip_tol_radps
         and w_gbin >= c.stall_radps
         and c.engine_runs_coupled(w_gbin, d.carrier_demand_nm)
+        and not c.lug_limited(w_gbin, d.carrier_demand_nm)
     ):
         return 1.0, None  # in sync where the engine may run coupled: lock
     wot = c.wot_nm_at(we)

@@ -68,7 +68,13 @@ TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "hydraulic_launch",
         "source": M.STANDSTILL,
         "dest": M.HYDRAULIC_DRIVE,
-        "conditions": [g.dwell_elapsed, g.accel_pressed, g.hydraulic_launch_ready],
+        "conditions": [
+            g.dwell_elapsed,
+            g.accel_pressed,
+            g.hydraulic_launch_ready,
+            g.hydraulic_launch_holds_grade,
+            g.hydraulic_demand_carried,
+        ],
     },
     {
         "trigger": "hydraulic_restart",

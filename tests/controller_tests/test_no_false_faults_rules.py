@@ -146,8 +146,17 @@ def test_c0_opens_below_idle_under_little_demand_and_stays_locked_under_load() -
     v = _speed_for_gearbox_input(w)
     creep = _frame(vehicle_speed_mps=v, engine_running=True, engine_speed_radps=w, accel_pedal=0.05)
     assert c0_launch(BASE, creep, _derived(creep), 1.0, True, False)[0] == 0.0
-    climb = dataclasses.replace(creep, accel_pedal=1.0)
-    assert c0_launch(BASE, climb, _derived(climb), 1.0, True, False)[0] == 1.0
+    # under a load the lugging engine carries (above coupled_below_idle_min_torque_nm, within
+    # its full torque there): locked
+    climb = dataclasses.replace(creep, accel_pedal=0.5)
+    d = _derived(climb)
+    assert BASE.coupled_min_nm <= d.carrier_demand_nm <= BASE.wot_nm_at(w)
+    assert c0_launch(BASE, climb, d, 1.0, True, False)[0] == 1.0
+    # at full pedal, more than it gives locked there and than a slip launch gives: C0 slips
+    # under the launch law rather than lug (trip-12-0413; test_hill_launch_rules.py)
+    full = dataclasses.replace(creep, accel_pedal=1.0)
+    cap, throttle = c0_launch(BASE, full, _derived(full), 1.0, True, False)
+    assert throttle is not None and cap < 1.0
 
 
 def test_c0_slip_holds_down_to_accel_off() -> None:

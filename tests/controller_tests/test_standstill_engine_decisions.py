@@ -122,10 +122,25 @@ def test_stop_delay_counts_every_idle_tick() -> None:
     assert _stopping(_decide(policy)[1])
 
 
+def _launch_capable_edge() -> float:
+    """The lowest pressure (to 1 Pa) at which the P/M can launch the bus (pm_launch_capable)."""
+    lo, hi = C.p_min_pa, C.p_max_pa
+    while hi - lo > 1.0:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if C.pm_launch_capable(mid) else (mid, hi)
+    return hi
+
+
 def test_stop_needs_the_launch_pressure() -> None:
+    """The launch threshold and a P/M that can launch the bus on the design grade
+    (test_hill_launch_rules.py): in the baseline calibration the second is the higher."""
     n = C.engine_stop_delay_ticks + 5
+    edge = _launch_capable_edge()
+    assert edge > C.p_launch_pa
     assert _idling(_idle(StandstillPolicy(), n, accumulator_pressure_pa=_down(C.p_launch_pa)))
-    assert _stopping(_idle(StandstillPolicy(), n, accumulator_pressure_pa=C.p_launch_pa))
+    assert _idling(_idle(StandstillPolicy(), n, accumulator_pressure_pa=C.p_launch_pa))
+    assert _idling(_idle(StandstillPolicy(), n, accumulator_pressure_pa=edge - 2.0))
+    assert _stopping(_idle(StandstillPolicy(), n, accumulator_pressure_pa=edge))
 
 
 def test_stop_needs_the_accelerator_released() -> None:
