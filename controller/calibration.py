@@ -385,6 +385,19 @@ class Hydraulics(_Section):
     hydraulic_drive_enter_torque_fraction: float = F(
         0.1, 3, "1", "Engine drive hands over to hydraulic drive only below this fraction"
     )
+    hydraulic_drive_handover_margin: float = Field(
+        1.1,
+        ge=1.0,
+        le=3.0,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "1"},
+        description=(
+            "In a launch (gearbox input below the launch speed) hydraulic drive hands over to "
+            "the engine once what the engine would give through C0 slip at the launch speed is "
+            "this factor above the P/M's net torque at the pressure and the driver asks at "
+            "least that much"
+        ),
+    )
     crank_ring_torque_nm: float = F(0, 3000, "N m", "P/M torque cranking the engine")
     dynamic_start_throttle: float = F(0, 1, "1", "Throttle while the engine fires in a start")
     hybrid_enabled: bool = Field(..., description="Allow hybrid drive (C1 off, C2 on)")

@@ -123,6 +123,7 @@ def _strategy_fields(a: Accumulator, h: Hydraulics, dt: float) -> dict[str, Any]
         hd_enter_max_mps=(h.hydraulic_drive_max_speed_kmh - h.hydraulic_drive_speed_hysteresis_kmh)
         * KMH,
         hd_max_torque_fraction=h.hydraulic_drive_max_torque_fraction,
+        hd_handover_margin=h.hydraulic_drive_handover_margin,
         hd_enter_torque_fraction=h.hydraulic_drive_enter_torque_fraction,
         crank_ring_nm=h.crank_ring_torque_nm,
         dyn_start_throttle=h.dynamic_start_throttle,
@@ -313,6 +314,7 @@ class CompiledCalibration:
     hd_max_mps: float
     hd_enter_max_mps: float
     hd_max_torque_fraction: float
+    hd_handover_margin: float
     hd_enter_torque_fraction: float
     crank_ring_nm: float
     dyn_start_throttle: float

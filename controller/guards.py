@@ -169,7 +169,9 @@ def hydraulic_launch_holds_grade(f: SensorFrame, c: CompiledCalibration, t: Time
     bus's way is taken: the engine launches through C0 slip. At 170 bar (the launch threshold)
     a crush-loaded bus on +7.5 % did not move in hydraulic drive: standstill, hydraulic launch,
     engine drive (nothing turned the engine) and back to standstill every 0.6 s for 4.6 s
-    while the conventional bus drove off (campaign trip-12-0413)."""
+    while the conventional bus drove off (campaign trip-12-0413). Engine drive hands over to
+    hydraulic drive only with such a P/M too: a crush-loaded creep on +5.8 % at 170 bar went
+    to hydraulic drive and back to the engine (outpowered) every 0.3-3 s (trip-12-0449)."""
     return c.pm_launch_capable(f.accumulator_pressure_pa)
 
 
@@ -254,13 +256,15 @@ def c0_locked(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
 
 def hydraulic_demand_ok(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """The driver asks no more than the P/M can comfortably give (entry, with hysteresis), in
-    the gear engaged (in neutral none reaches the carrier). Refusing the entry in neutral as
-    well (campaign trip-12-0404: engine drive stopped the engine for hydraulic drive at full
-    pedal in the middle of a downshift, 4 stop-restart pairs in 0.97 km) was tried and taken
-    out again: it sent two crush-loaded hill trips (0413 on +7.5 %, 0222 on +7.6 %) into
-    hydraulic launches at 170 bar that could not hold the bus, which rolled back (194 and 110
-    ticks of reverse motion), and it did not bring 0404 under its bound (8.2 starts/km against
-    8.15; 10.25 without it)."""
+    the gear engaged. In neutral (a shift under way) the demand on the carrier is not known:
+    read as 0 it let engine drive stop the engine for hydraulic drive at full pedal in the
+    middle of a shift, and the new gear's demand ended hydraulic drive 0.4 s later with a
+    dynamic restart (campaign trip-12-0404: 4 such stop-restart pairs in 0.97 km). This
+    refusal was taken out once (63b1827) because it sent crush-loaded hill trips into
+    hydraulic launches at 170 bar that could not hold the bus (0413, 0222); the launch now
+    asks for a P/M that holds the grade (hydraulic_launch_holds_grade)."""
+    if c.overall_ratio(f.gear) <= 0.0:
+        return False
     return _carrier_demand_nm(f, c) <= c.hd_enter_torque_fraction * c.pm_max_ring_nm(
         f.accumulator_pressure_pa
     )
@@ -277,6 +281,45 @@ def hydraulic_drive_should_end(f: SensorFrame, c: CompiledCalibration, t: Timers
         ratio * c.eta_driveline
     )
     return carrier_nm > c.hd_max_torque_fraction * c.pm_max_ring_nm(f.accumulator_pressure_pa)
+
+
+def engine_outpowers_pm(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """A launch (the gearbox input below the engine's launch speed) in which the engine would
+    give more through a slipping C0 at the launch speed than the P/M at this pressure, by
+    hydraulic_drive_handover_margin (1.1), and the driver asks at least that: all the engine
+    has. The carrier must turn fast enough to fire the engine coupled (a dynamic start keeps
+    the P/M driving while it fires). Judged on the P/M's shortfall alone, a 10 % pedal peak in
+    2nd on a downhill started the engine for 0.3 s (trip-12-0260). Without the rule hydraulic
+    launches on a hill at full pedal went on to 1.5 x the P/M's torque, 189 bar, and handed
+    over 4-5 km/h behind the conventional bus (campaign trips 0413, 0418; docs/campaign.md,
+    Findings)."""
+    if f.carrier_speed_radps < c.firing_radps or c.overall_ratio(f.gear) <= 0.0:
+        return False
+    w = c.gearbox_input_radps(f.vehicle_speed_mps, f.gear)
+    if w >= c.launch_radps:
+        return False
+    engine_nm = c.engine_drive_nm(w)
+    pm_nm = c.pm_drive_nm(f.accumulator_pressure_pa, f.engine_speed_radps)
+    return engine_nm > c.hd_handover_margin * pm_nm and _carrier_demand_nm(f, c) > engine_nm
+
+
+def pm_not_outpowered(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """Hydraulic drive may take over from the engine: in a launch (gearbox input below the
+    launch speed, engine_outpowers_pm's domain) where the engine gives more than the P/M at
+    this pressure, only for a demand within the entry fraction of what the P/M gives
+    (hydraulic_drive_enter_torque_fraction of its net torque: hysteresis against
+    engine_outpowers_pm). Without it engine drive handed back at 0.8 of the P/M's
+    full-displacement torque and the engine took over again 0.3 s later, 3 times in 1.3 s
+    (trip-12-0413)."""
+    if c.overall_ratio(f.gear) <= 0.0:
+        return True
+    w = c.gearbox_input_radps(f.vehicle_speed_mps, f.gear)
+    if w >= c.launch_radps:
+        return True
+    pm_nm = c.pm_drive_nm(f.accumulator_pressure_pa, f.engine_speed_radps)
+    if c.engine_drive_nm(w) <= pm_nm:
+        return True
+    return _carrier_demand_nm(f, c) <= c.hd_enter_torque_fraction * pm_nm
 
 
 # --- braking -----------------------------------------------------------------------------------

@@ -265,6 +265,16 @@ TRANSITIONS: list[dict[str, Any]] = [
         ],
     },
     {
+        # in a launch the engine's C0 launch outpowers the P/M at this pressure and the driver
+        # asks for all of it: a dynamic start hands over while the P/M still drives (the
+        # guard asks for a carrier above firing speed and a demand the engine runs coupled
+        # at: engine_can_fire and engine_can_run_coupled hold with it)
+        "trigger": "hydraulic_drive_outpowered",
+        "source": M.HYDRAULIC_DRIVE,
+        "dest": M.DYNAMIC_HYDRAULIC_START,
+        "conditions": [g.dwell_elapsed, g.engine_outpowers_pm],
+    },
+    {
         # below idle speed the engine would drive the bus up to it if fired coupled, or
         # nothing turns it to firing speed: engine drive instead, which starts it with C0
         # open and launches through C0 slip
@@ -308,7 +318,9 @@ TRANSITIONS: list[dict[str, Any]] = [
             g.dwell_elapsed,
             g.accel_pressed,
             g.hydraulic_launch_ready,
+            g.hydraulic_launch_holds_grade,
             g.hydraulic_demand_ok,
+            g.pm_not_outpowered,
             g.c0_locked,
         ],
     },

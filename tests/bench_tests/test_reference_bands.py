@@ -31,11 +31,13 @@ COUNT_BAND_MIN = 3
 # `./run hhb simulate --cycle ../shared/cycles/X.csv` at main 63b1827. Before (53eab58, issue
 # 12's first integration): cbd 46.41 %, 15/3/17, 14 starts; manhattan 50.50 %, 58/37/47, 43;
 # ocbc 40.45 %, 103/52/74, 72. (With the neutral refusal of hydraulic_demand_ok, taken out
-# again at 63b1827, Manhattan had 35 starts and OCBC 54.)
+# again at 63b1827, Manhattan had 35 starts and OCBC 54.) Re-centred on i16a (the hill-launch
+# rules of docs/campaign.md, Findings, with the neutral refusal back): at 63b1827 manhattan
+# 50.33 %, 57/41/47, 43 starts; ocbc 40.06 %, 101/51/76, 70; cbd unchanged.
 CENTRES = {
     "cbd": (45.73, {"c0": 15, "c1": 3, "c2": 17}, 14),
-    "manhattan": (50.33, {"c0": 57, "c1": 41, "c2": 47}, 43),
-    "ocbc": (40.06, {"c0": 101, "c1": 51, "c2": 76}, 70),
+    "manhattan": (50.05, {"c0": 55, "c1": 40, "c2": 39}, 34),
+    "ocbc": (39.07, {"c0": 100, "c1": 51, "c2": 67}, 55),
 }
 
 

@@ -253,10 +253,12 @@ def test_hydraulic_drive_end_speed_edge_and_neutral() -> None:
     assert not g.hydraulic_drive_should_end(at, C, t)
     above = replace(base, vehicle_speed_mps=math.nextafter(C.hd_max_mps, math.inf))
     assert g.hydraulic_drive_should_end(above, C, t)
-    # in neutral the demand reaches no wheel: no reason to end, no demand for the entry
+    # in neutral the demand reaches no wheel: no reason to end, and not known for the entry
+    # (a shift under way: engine drive keeps the engine, trip-12-0404)
     neutral = replace(base, gear=0, vehicle_speed_mps=1.0, accel_pedal=1.0)
     assert not g.hydraulic_drive_should_end(neutral, C, t)
-    assert g.hydraulic_demand_ok(neutral, C, t)
+    assert not g.hydraulic_demand_ok(neutral, C, t)
+    assert not g.hydraulic_demand_ok(replace(neutral, accel_pedal=0.0), C, t)
     # full pedal in gear at low pressure: more than the P/M has
     low = replace(base, accumulator_pressure_pa=C.p_launch_exit_pa + 1e5, accel_pedal=1.0)
     assert g.hydraulic_drive_should_end(replace(low, vehicle_speed_mps=1.0), C, t)

@@ -1,4 +1,4 @@
-"""Hill launches of a heavy bus (campaign trip 0413 of seed 12; docs/campaign.md,
+"""Hill launches of a heavy bus (campaign trips 0413, 0418 of seed 12; docs/campaign.md,
 Findings): the rules that let the hybrid launch as strongly as the conventional bus does, each
 on its own, to the edge.
 
@@ -7,6 +7,7 @@ on its own, to the edge.
 | slip rather than lug | ``CompiledCalibration.lug_limited``, ``controller.launch.c0_launch`` | engine drive with C0 locked below the launch speed, where the engine at full throttle gives less than a slipping C0 at the launch speed would, lets C0 slip (and does not lock it there) |
 | a hydraulic launch that holds the grade | ``guards.hydraulic_launch_holds_grade``, the standstill policy | no hydraulic launch, and no engine stop at standstill for one, with a P/M that cannot give the launch hold torque in 1st |
 | no launch into its own exit | ``guards.hydraulic_demand_carried`` | no hydraulic launch for a demand hydraulic drive would end on at once |
+| the engine outpowers the P/M | ``guards.engine_outpowers_pm``, ``guards.pm_not_outpowered`` | in a launch, hydraulic drive hands over (dynamic start) once the engine's C0 launch gives ``hydraulic_drive_handover_margin`` x the P/M's net torque and the driver asks for all of it; engine drive hands back only within the entry fraction of the P/M's net torque |
 """
 
 from __future__ import annotations
@@ -158,6 +159,82 @@ def test_standstill_keeps_the_engine_for_a_launch_the_pm_cannot_make() -> None:
     assert C.p_launch_pa < p
     assert after_delay(0.5 * (C.p_launch_pa + p)) is SubState.IDLING
     assert after_delay(p) is SubState.ENGINE_STOPPING
+
+
+ROLLING = replace(
+    STANDING,
+    accel_pedal=1.0,
+    vehicle_speed_mps=_speed_for(400.0 * RPM),
+    engine_speed_radps=400.0 * RPM,
+    carrier_speed_radps=400.0 * RPM,
+    ring_speed_radps=400.0 * RPM,
+    pm_speed_radps=400.0 * RPM,
+    accumulator_pressure_pa=210.0 * BAR,
+)
+
+
+def _pm(f: SensorFrame) -> float:
+    return C.pm_drive_nm(f.accumulator_pressure_pa, f.engine_speed_radps)
+
+
+def _engine(f: SensorFrame) -> float:
+    return C.engine_drive_nm(C.gearbox_input_radps(f.vehicle_speed_mps, f.gear))
+
+
+def _demand(f: SensorFrame) -> float:
+    ratio = C.overall_ratio(f.gear) * C.eta_driveline
+    return C.wheel_torque_demand_nm(f.vehicle_speed_mps, f.accel_pedal) / ratio
+
+
+def _pedal_for(f: SensorFrame, carrier_nm: float) -> float:
+    """The lowest pedal (to 1e-9) asking at least this carrier torque."""
+    lo, hi = 0.0, 1.0
+    while hi - lo > 1e-9:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _demand(replace(f, accel_pedal=mid)) < carrier_nm else (lo, mid)
+    return hi
+
+
+def test_engine_outpowers_pm_edges() -> None:
+    assert _engine(ROLLING) > C.hd_handover_margin * _pm(ROLLING)
+    assert g.engine_outpowers_pm(ROLLING, C, T)
+    # the driver must ask more than the engine's C0 launch gives: a demand the P/M falls a
+    # little short of is no reason to start the engine (trip-12-0260)
+    a = _pedal_for(ROLLING, _engine(ROLLING))
+    assert not g.engine_outpowers_pm(replace(ROLLING, accel_pedal=a - 1e-6), C, T)
+    assert g.engine_outpowers_pm(replace(ROLLING, accel_pedal=a + 1e-6), C, T)
+    # the engine must give the margin more than the P/M: not at 240 bar
+    p240 = replace(ROLLING, accumulator_pressure_pa=240.0 * BAR)
+    assert _pm(p240) < _engine(p240) <= C.hd_handover_margin * _pm(p240)
+    assert not g.engine_outpowers_pm(p240, C, T)
+    # carrier below firing speed: nothing to fire (hydraulic_drive_ends_at_crawl's business)
+    slow = 0.9 * C.firing_radps
+    assert not g.engine_outpowers_pm(replace(ROLLING, carrier_speed_radps=slow), C, T)
+    # from the launch speed up the demand line of hydraulic_drive_should_end alone decides
+    fast = _speed_for(C.launch_radps)
+    assert not g.engine_outpowers_pm(replace(ROLLING, vehicle_speed_mps=fast), C, T)
+    assert g.engine_outpowers_pm(
+        replace(ROLLING, vehicle_speed_mps=math.nextafter(fast, 0.0)), C, T
+    )
+    assert not g.engine_outpowers_pm(replace(ROLLING, gear=0), C, T)
+
+
+def test_pm_not_outpowered_is_the_hysteresis_of_the_handover() -> None:
+    pm = _pm(ROLLING)
+    entry = C.hd_enter_torque_fraction * pm
+    a = _pedal_for(ROLLING, entry)
+    assert g.pm_not_outpowered(replace(ROLLING, accel_pedal=a - 1e-6), C, T)
+    # between the entry line and the handover line neither way
+    b = _pedal_for(ROLLING, _engine(ROLLING))
+    for pedal in (a + 1e-6, 0.5 * (a + b), b - 1e-6):
+        f = replace(ROLLING, accel_pedal=pedal)
+        assert not g.pm_not_outpowered(f, C, T) and not g.engine_outpowers_pm(f, C, T)
+    # outside a launch, or where the P/M gives more than the engine's C0 launch: not this
+    # guard's business (hydraulic_demand_ok's line)
+    fast = _speed_for(C.launch_radps)
+    assert g.pm_not_outpowered(replace(ROLLING, vehicle_speed_mps=fast), C, T)
+    assert g.pm_not_outpowered(replace(ROLLING, accumulator_pressure_pa=C.p_max_pa), C, T)
+    assert g.pm_not_outpowered(replace(ROLLING, gear=0), C, T)
 
 
 # The tables above are wider than the line limit on purpose (one row per entry).
