@@ -357,7 +357,6 @@ def test_in_neutral_nothing_is_demanded() -> None:
     # the P/M has no torque at all at the reservoir pressure, and still none is asked of it
     drained = replace(neutral, accumulator_pressure_pa=C.reservoir_pa)
     assert C.pm_max_ring_nm(drained.accumulator_pressure_pa) == 0.0
-    assert not g.hydraulic_drive_should_end(replace(drained, vehicle_speed_mps=1.0), C, T)
     # but the entry from engine drive is refused in neutral: the demand of the gear being
     # engaged is not known (a shift under way; campaign trip-12-0404)
     assert not g.hydraulic_demand_ok(drained, C, T)

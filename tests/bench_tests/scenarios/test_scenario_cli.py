@@ -142,7 +142,7 @@ def test_results_file_holds_transitions_and_mode_time(tmp_path: Path) -> None:
     assert fired["hydraulic_launch"] == {"STANDSTILL": {"HYDRAULIC_DRIVE": 1}}
     assert fired["key_switched_on"] == {"OFF": {"STANDSTILL": 1}}
     assert sum(entry["mode_time_s"].values()) == pytest.approx(entry["ticks"] * 0.01)
-    assert "TTT" in entry["condition_vectors"]["hydraulic_launch"]
+    assert "TTTTT" in entry["condition_vectors"]["hydraulic_launch"]  # 5 conditions, all held
 
 
 def test_calibration_flag_replaces_each_scenarios_own(
