@@ -46,11 +46,14 @@ COUNT_BAND_MIN = 3
 # 43; ocbc 40.06 %, 101/51/76, 70.
 # On i16b alone: manhattan 50.19 %, 52/36/39, 29; ocbc 37.86 %, 93/51/59, 48. Both merged on
 # main (measured there with the same command): the two together, each cycle inside both
-# branches' bands except C1, which follows i16d's braking rule.
+# branches' bands except C1, which follows i16d's braking rule. On i16a alone (the hill-launch
+# rules of docs/campaign.md, Findings, with the neutral refusal back): manhattan 50.05 %,
+# 55/40/39, 34; ocbc 39.07 %, 100/51/67, 55. i16b and i16d merged: manhattan 52.48 %, 51/15/37,
+# 32; ocbc 38.18 %, 88/33/56, 49. All three merged (measured on main):
 CENTRES = {
     "cbd": (45.76, {"c0": 15, "c1": 3, "c2": 17}, 14),
-    "manhattan": (52.48, {"c0": 51, "c1": 15, "c2": 37}, 32),
-    "ocbc": (38.18, {"c0": 88, "c1": 33, "c2": 56}, 49),
+    "manhattan": (52.07, {"c0": 51, "c1": 13, "c2": 35}, 28),
+    "ocbc": (38.09, {"c0": 89, "c1": 33, "c2": 59}, 50),
 }
 
 
