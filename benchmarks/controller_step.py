@@ -105,7 +105,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--calibration", default="baseline", help="name or TOML path")
     parser.add_argument("--log", type=Path, help="replay the sensor channels of a run-log CSV")
     parser.add_argument("--seconds", type=float, default=600.0, help="synthetic sequence length")
-    parser.add_argument("--repeat", type=int, default=1, help="replay the sequence this often")
+    parser.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="replay the sequence this often (more than once: also the fastest pass per frame)",
+    )
     parser.add_argument(
         "--rt-priority", type=int, default=0, help="SCHED_FIFO priority of the timed pass (0: off)"
     )
@@ -130,6 +135,13 @@ def main(argv: list[str] | None = None) -> int:
                 modes.add(diag.mode)
     finally:
         restore()
+    # After reset() every pass does the same work on frame i (the controller is deterministic),
+    # so the fastest of the passes on each frame is that frame's cost with the preemption by
+    # other jobs taken out: the tail of the controller's own work.
+    per_frame = len(frames)
+    fastest = sorted(
+        min(times[k * per_frame + i] for k in range(args.repeat)) for i in range(per_frame)
+    )
     times.sort()
     n = len(times)
     median = statistics.median(times) / 1000.0
@@ -142,6 +154,13 @@ def main(argv: list[str] | None = None) -> int:
     ok = median <= 15.0 and p99 <= 50.0
     print(f"targets median <= 15 us, p99 <= 50 us: {'met' if ok else 'NOT met'}")
     print(f"p99 / median {p99 / median:.2f} (issue 14: <= 3)")
+    if args.repeat > 1:
+        own_median = statistics.median(fastest) / 1000.0
+        own_p99 = fastest[min(per_frame - 1, int(0.99 * per_frame))] / 1000.0
+        print(
+            f"fastest of {args.repeat} passes per frame: median {own_median:.2f} us, p99 "
+            f"{own_p99:.2f} us, p99 / median {own_p99 / own_median:.2f}"
+        )
     return 0
 
 
