@@ -31,7 +31,14 @@ from typing import Final
 from controller._native import PACKAGE_ROOT
 from controller.compiled import CompiledCalibration
 from controller.derived import Derived
-from controller.modes import MODE_CLUTCHES, STANDSTILL_ENGINE_OFF, Clutch, Mode, SubState
+from controller.modes import (
+    MODE_CLUTCHES,
+    STANDSTILL_CRANK_READY,
+    STANDSTILL_ENGINE_OFF,
+    Clutch,
+    Mode,
+    SubState,
+)
 from controller.sequencer import ClutchSequencer
 from controller.signals import SensorFrame
 from controller.starter import Starter
@@ -109,7 +116,7 @@ class StandstillPolicy:
     at a mode change.
     """
 
-    __slots__ = ("standby", "stop_engine", "stopped_ticks")
+    __slots__ = ("crank_ready", "standby", "stop_engine", "stopped_ticks")
 
     def __init__(self) -> None:
         self.reset()
@@ -119,6 +126,7 @@ class StandstillPolicy:
         self.stopped_ticks = 0
         self.stop_engine = False
         self.standby = False
+        self.crank_ready = False
 
     def on_mode_change(self) -> None:
         """A mode change starts the policy afresh (as :meth:`reset`)."""
@@ -174,9 +182,13 @@ class StandstillPolicy:
         elif allow_off:
             self.stop_engine = True
             if self.standby or f.engine_speed_radps < _ENGINE_STOPPED_RADPS:
+                if not self.standby:
+                    # latched with standby: the P/M cannot launch the bus at this pressure
+                    # (hydraulic_launch_holds_grade), so the next launch is the engine's
+                    self.crank_ready = not c.pm_launch_capable(p)
                 self.standby = True
                 o.sub = _S_ENGINE_OFF
-                return STANDSTILL_ENGINE_OFF
+                return STANDSTILL_CRANK_READY if self.crank_ready else STANDSTILL_ENGINE_OFF
             o.sub = _S_ENGINE_STOPPING
         else:
             self.stop_engine = False
@@ -543,7 +555,11 @@ def laws_table() -> str:
         targets = [t.name for t in MODE_CLUTCHES[mode]]
         if mode is Mode.STANDSTILL:
             off = STANDSTILL_ENGINE_OFF
-            targets = [f"{a} ({b.name} engine off)" for a, b in zip(targets, off, strict=True)]
+            low = STANDSTILL_CRANK_READY
+            targets = [
+                f"{a} ({b.name} engine off" + ("" if b is e else f"; {e.name} below launch p") + ")"
+                for a, b, e in zip(targets, off, low, strict=True)
+            ]
         doc = law_doc(law).strip().splitlines()[0]
         lines.append(f"| {mode.name} | {' | '.join(targets)} | `{law.__name__}` | {doc} |")
     return "\n".join(lines) + "\n"

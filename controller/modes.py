@@ -99,6 +99,13 @@ MODE_CLUTCHES: dict[Mode, tuple[Clutch, Clutch, Clutch]] = {
 # Standstill with the engine stopped: everything locked and at rest, ready for a hydraulic
 # launch (the P/M turns the whole coupler, C0 and the gear connect it to the wheels).
 STANDSTILL_ENGINE_OFF: tuple[Clutch, Clutch, Clutch] = (ON, ON, ON)
+# Standstill with the engine stopped where the P/M cannot launch the bus (below the pressure of
+# hydraulic_launch_holds_grade): C0 open, as the P/M crank from rest wants it, so that the
+# restart the next launch needs does not first wait for C0 to release. Held locked, the crank
+# waited 0.45 s for C0 to let go, of the 1.1 s from the accelerator to the first wheel torque,
+# while the conventional bus, idling, launched at once (campaign trips 0093, 0181, 0413:
+# 165-177 bar on +5 to +7.5 %).
+STANDSTILL_CRANK_READY: tuple[Clutch, Clutch, Clutch] = (OFF, ON, ON)  # as the P/M crank's
 
 # Modes in which the engine is meant to fire (fuel enabled once it turns fast enough).
 ENGINE_FUELLED_MODES = frozenset(

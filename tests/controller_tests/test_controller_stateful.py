@@ -36,7 +36,15 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, ru
 from controller import SupervisoryController, load_calibration
 from controller.compiled import CompiledCalibration
 from controller.faults import FLOAT_FIELDS
-from controller.modes import MODE_CLUTCHES, STANDSTILL_ENGINE_OFF, Clutch, Fault, Mode, SubState
+from controller.modes import (
+    MODE_CLUTCHES,
+    STANDSTILL_CRANK_READY,
+    STANDSTILL_ENGINE_OFF,
+    Clutch,
+    Fault,
+    Mode,
+    SubState,
+)
 from controller.scenario import IdealActuators
 from controller.signals import CommandFrame, Diagnostics, SensorFrame
 
@@ -154,7 +162,7 @@ class ControllerMachine(RuleBasedStateMachine):
         pressures = (f.c0_pressure_pa, f.c1_pressure_pa, f.c2_pressure_pa)
         configs = [MODE_CLUTCHES[mode]]
         if mode is Mode.STANDSTILL:
-            configs.append(STANDSTILL_ENGINE_OFF)
+            configs += [STANDSTILL_ENGINE_OFF, STANDSTILL_CRANK_READY]
         released = [
             all(cfg[j] is Clutch.OFF for cfg in configs)
             and sub not in (SubState.ENGINE_STOPPING, SubState.STOP_TO_RESTART)
@@ -231,9 +239,9 @@ class ControllerMachine(RuleBasedStateMachine):
         sequencing = sub in SEQUENCE_PHASES
         configs = [MODE_CLUTCHES[mode]]
         if mode is Mode.STANDSTILL:
-            configs.append(STANDSTILL_ENGINE_OFF)
+            configs += [STANDSTILL_ENGINE_OFF, STANDSTILL_CRANK_READY]
             if sub is SubState.ENGINE_OFF:
-                configs = [STANDSTILL_ENGINE_OFF]
+                configs = [STANDSTILL_ENGINE_OFF, STANDSTILL_CRANK_READY]
         if sub in (SubState.ENGINE_STOPPING, SubState.STOP_TO_RESTART):
             # C1 out of the engine's reach: not asked for until engine and carrier are at rest
             configs += [(cfg[0], Clutch.HOLD, cfg[2]) for cfg in configs]

@@ -32,7 +32,7 @@ from controller import Mode, SubState, load_calibration
 from controller.compiled import CompiledCalibration
 from controller.control_laws import Outputs, StandstillPolicy
 from controller.derived import Derived
-from controller.modes import MODE_CLUTCHES, STANDSTILL_ENGINE_OFF
+from controller.modes import MODE_CLUTCHES, STANDSTILL_CRANK_READY, STANDSTILL_ENGINE_OFF, Clutch
 from controller.signals import SensorFrame
 
 C = CompiledCalibration.from_calibration(load_calibration("baseline"))
@@ -172,7 +172,9 @@ def test_a_stop_decision_is_taken_back_by_the_accelerator_only() -> None:
 def test_a_stopped_engine_stays_off_from_the_crank_pressure_up() -> None:
     for p in (C.p_crank_pa, P_HIGH):
         targets, o = _decide(StandstillPolicy(), accumulator_pressure_pa=p, **STOPPED)
-        assert targets == STANDSTILL_ENGINE_OFF and o.sub is SubState.ENGINE_OFF, p
+        # C0 held for a hydraulic launch only where the P/M can make one; else open for the crank
+        held = STANDSTILL_ENGINE_OFF if C.pm_launch_capable(p) else STANDSTILL_CRANK_READY
+        assert targets == held and o.sub is SubState.ENGINE_OFF, p
         assert not o.engine_wanted and not o.fuel
     targets, o = _decide(StandstillPolicy(), accumulator_pressure_pa=_down(C.p_crank_pa), **STOPPED)
     assert targets == MODE_CLUTCHES[Mode.STANDSTILL]
@@ -277,3 +279,23 @@ def test_the_drivetrain_is_locked_once_the_engine_is_below_3_radps() -> None:
     for we in (_down(3.0), 0.0):
         targets, o = _decide(StandstillPolicy(), engine_running=False, engine_speed_radps=we)
         assert targets == STANDSTILL_ENGINE_OFF and o.sub is SubState.ENGINE_OFF, we
+
+
+def test_a_stopped_engine_the_pm_cannot_launch_on_waits_with_c0_open() -> None:
+    """Below the pressure at which the P/M can launch the bus (hydraulic_launch_holds_grade)
+    the next launch is the engine's: C0 is held open for the P/M's crank, so the restart does
+    not wait 0.45 s for C0 to release (campaign trip-12-0093: 1.1 s from the accelerator to
+    the first wheel torque at 169 bar on +5.3 % with a crush load, against the conventional
+    bus's idling launch). Latched with the standby, like the drivetrain it configures."""
+    p_low = C.p_crank_pa
+    assert not C.pm_launch_capable(p_low) and C.pm_launch_capable(P_HIGH)
+    policy = StandstillPolicy()
+    targets, o = _decide(policy, accumulator_pressure_pa=p_low, **STOPPED)
+    assert targets == MODE_CLUTCHES[Mode.STANDSTILL_HYDRAULIC_START], targets
+    assert targets[0] is Clutch.OFF and o.sub is SubState.ENGINE_OFF
+    # latched: the same standby keeps its configuration
+    targets, _ = _decide(policy, accumulator_pressure_pa=P_HIGH, **STOPPED)
+    assert targets == STANDSTILL_CRANK_READY
+    # where the P/M can launch the bus the drivetrain is locked for it
+    targets, _ = _decide(StandstillPolicy(), accumulator_pressure_pa=P_HIGH, **STOPPED)
+    assert targets == STANDSTILL_ENGINE_OFF and targets[0] is Clutch.ON
