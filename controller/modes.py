@@ -102,6 +102,13 @@ STANDSTILL_ENGINE_OFF: tuple[Clutch, Clutch, Clutch] = (ON, ON, ON)
 # Engine drive while the engine does not yet drive coupled at a crawl handover: C2 held (kept
 # if locked, never newly engaged) so that the P/M keeps driving (controller.control_laws).
 ENGINE_DRIVE_BRIDGED: tuple[Clutch, Clutch, Clutch] = (LAUNCH, ON, HOLD)
+# Standstill with the engine stopped where the P/M cannot launch the bus (below the pressure of
+# hydraulic_launch_holds_grade): C0 open, as the P/M crank from rest wants it, so that the
+# restart the next launch needs does not first wait for C0 to release. Held locked, the crank
+# waited 0.45 s for C0 to let go, of the 1.1 s from the accelerator to the first wheel torque,
+# while the conventional bus, idling, launched at once (campaign trips 0093, 0181, 0413:
+# 165-177 bar on +5 to +7.5 %).
+STANDSTILL_CRANK_READY: tuple[Clutch, Clutch, Clutch] = (OFF, ON, ON)  # as the P/M crank's
 
 # Modes in which the engine is meant to fire (fuel enabled once it turns fast enough).
 ENGINE_FUELLED_MODES = frozenset(
