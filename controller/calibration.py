@@ -36,10 +36,13 @@ class CalibrationError(ValueError):
         super().__init__("\n".join(problems))
 
 
-def F(ge: float | None, le: float | None, unit: str, description: str, **kw: Any) -> Any:
-    """A required field with bounds, unit and description (the unit goes into the JSON Schema)."""
+def F(
+    ge: float | None, le: float | None, unit: str, description: str, default: Any = ..., **kw: Any
+) -> Any:
+    """A field with bounds, unit and description (the unit goes into the JSON Schema); required
+    unless a ``default`` is given."""
     return Field(
-        ...,
+        default,
         ge=ge,
         le=le,
         description=description,
@@ -385,29 +388,23 @@ class Hydraulics(_Section):
     crank_min_pressure_bar: float = F(0, 450, "bar", "Hydraulic (P/M) cranking needs this much")
     launch_min_pressure_bar: float = F(0, 450, "bar", "Hydraulic drive may start at or above this")
     launch_exit_pressure_bar: float = F(0, 450, "bar", "Hydraulic drive ends below this")
-    engine_min_run_s: float = Field(
-        0.0,
-        ge=0,
-        le=60,
-        allow_inf_nan=False,
-        json_schema_extra={"unit": "s"},
-        description=(
-            "Engine drive stops the running engine for hydraulic drive only once it has run this "
-            "long since it started; 0: at once"
-        ),
+    engine_min_run_s: float = F(
+        0,
+        60,
+        "s",
+        "Engine drive stops the running engine for hydraulic drive only once it has run this "
+        "long since it started; 0: at once",
+        default=0.0,
     )
-    takeover_min_stretch_s: float = Field(
-        0.0,
-        ge=0,
-        le=60,
-        allow_inf_nan=False,
-        json_schema_extra={"unit": "s"},
-        description=(
-            "Engine drive stops the running engine for hydraulic drive only when the "
-            "accumulator's energy down to the exit pressure (the gas expanding adiabatically) "
-            "covers the power the P/M would give (the demand and the engine it turns) for at "
-            "least this long; 0: no such check"
-        ),
+    takeover_min_stretch_s: float = F(
+        0,
+        60,
+        "s",
+        "Engine drive stops the running engine for hydraulic drive only when the "
+        "accumulator's energy down to the exit pressure (the gas expanding adiabatically) "
+        "covers the power the P/M would give (the demand and the engine it turns) for at "
+        "least this long; 0: no such check",
+        default=0.0,
     )
     motoring_cutoff_margin_bar: float = F(
         0.1, 50, "bar", "Motoring modes end this far above min_pressure (p_min)"
@@ -425,18 +422,15 @@ class Hydraulics(_Section):
     hydraulic_drive_enter_torque_fraction: float = F(
         0.1, 3, "1", "Engine drive hands over to hydraulic drive only below this fraction"
     )
-    hydraulic_drive_handover_margin: float = Field(
-        1.1,
-        ge=1.0,
-        le=3.0,
-        allow_inf_nan=False,
-        json_schema_extra={"unit": "1"},
-        description=(
-            "In a launch (gearbox input below the launch speed) hydraulic drive hands over to "
-            "the engine once what the engine would give through C0 slip at the launch speed is "
-            "this factor above the P/M's net torque at the pressure and the driver asks at "
-            "least that much"
-        ),
+    hydraulic_drive_handover_margin: float = F(
+        1.0,
+        3.0,
+        "1",
+        "In a launch (gearbox input below the launch speed) hydraulic drive hands over to "
+        "the engine once what the engine would give through C0 slip at the launch speed is "
+        "this factor above the P/M's net torque at the pressure and the driver asks at "
+        "least that much",
+        default=1.1,
     )
     crank_ring_torque_nm: float = F(0, 3000, "N m", "P/M torque cranking the engine")
     dynamic_start_throttle: float = F(0, 1, "1", "Throttle while the engine fires in a start")
@@ -540,18 +534,15 @@ class Braking(_Section):
             "falls below this, while the engine could still be governed to it (above idle)"
         ),
     )
-    regen_stop_horizon_s: float = Field(
-        0.0,
-        ge=0,
-        le=20,
-        allow_inf_nan=False,
-        json_schema_extra={"unit": "s"},
-        description=(
-            "Below the C1-relock speed a running engine idles through friction braking (brake "
-            "taps at a creep), except when the bus, braked, decelerates to rest within this "
-            "time (speed over its measured deceleration): the engine would stop at rest anyway, "
-            "so regeneration takes the braking; 0: never"
-        ),
+    regen_stop_horizon_s: float = F(
+        0,
+        20,
+        "s",
+        "Below the C1-relock speed a running engine idles through friction braking (brake "
+        "taps at a creep), except when the bus, braked, decelerates to rest within this "
+        "time (speed over its measured deceleration): the engine would stop at rest anyway, "
+        "so regeneration takes the braking; 0: never",
+        default=0.0,
     )
     overrun_fuel_hold_s: float = Field(
         0.0,
