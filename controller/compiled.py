@@ -502,6 +502,11 @@ class CompiledCalibration:
             or carrier_demand_nm >= self.coupled_min_nm
         )
 
+    def turned_engine_nm(self, speed_radps: float, running: bool) -> float:
+        """Carrier torque the P/M spends turning the engine with C1 locked (magnitude): its
+        drag and the accessories' belt torque (accessory_nm_at)."""
+        return self.drag_nm_at(speed_radps) + self.accessory_nm_at(speed_radps, running)
+
     def lug_limited(self, gearbox_input_radps: float, carrier_demand_nm: float) -> bool:
         """Whether the engine locked to the gearbox input (C0 locked) below the launch speed
         gives less torque at full throttle than it would through a slipping C0 held at the

@@ -348,8 +348,7 @@ def coupled_load_nm(f: SensorFrame, c: CompiledCalibration, d: Derived) -> float
     the bus (a fifth of the empty bus's inertia there in 1st), where the conventional bus's
     engine idles behind a slipping C0, and at 700 rpm the accessories' 140 N m came on at once
     (campaign trip-12-0149, a 13 m creep: 1.5 % short of the conventional bus)."""
-    we = f.engine_speed_radps
-    load = c.drag_nm_at(we) + c.accessory_nm_at(we, f.engine_running)
+    load = c.turned_engine_nm(f.engine_speed_radps, f.engine_running)
     a = d.accel_radps2
     if a > 0.0:
         load += c.hd_inertia_kgm2 * a

@@ -290,7 +290,7 @@ def hydraulic_stretch_worth_a_stop(f: SensorFrame, c: CompiledCalibration, t: Ti
     # engine the P/M turns, at the gearbox input speed (in neutral: the engine's own)
     w = c.gearbox_input_radps(v, f.gear) if f.gear >= 1 else f.engine_speed_radps
     wheel_w = c.wheel_torque_demand_nm(v, f.accel_pedal) * v / (c.wheel_radius_m * c.eta_driveline)
-    power_w = wheel_w + (c.drag_nm_at(w) + c.accessory_nm_at(w, False)) * w
+    power_w = wheel_w + c.turned_engine_nm(w, False) * w
     # a stretch of seconds against a gas time constant of tens: the gas expands adiabatically
     # (nitrogen, gamma 1.4), 0.7 of the isothermal work over 180 -> 150 bar; pV = p0 V0
     energy_j = c.p0v0_j / (_GAMMA - 1.0) * (1.0 - (c.p_launch_exit_pa / p) ** _GAMMA_EXP)
@@ -329,8 +329,7 @@ def hydraulic_drive_should_end(f: SensorFrame, c: CompiledCalibration, t: Timers
         ratio * c.eta_driveline
     )
     # the P/M also turns the unfuelled engine: its drag and accessories come off what it has
-    we = f.engine_speed_radps
-    carrier_nm += c.drag_nm_at(we) + c.accessory_nm_at(we, f.engine_running)
+    carrier_nm += c.turned_engine_nm(f.engine_speed_radps, f.engine_running)
     return carrier_nm > c.hd_max_torque_fraction * c.pm_max_ring_nm(f.accumulator_pressure_pa)
 
 
