@@ -624,6 +624,19 @@ class Clutches(_Section):
     launch_engine_speed_rpm: float = F(500, 2000, "rpm", "Engine speed held while C0 slips")
     launch_torque_gain: float = F(0.1, 5, "1", "C0 capacity = gain x carrier torque demand")
     min_mode_dwell_s: float = F(0, 5, "s", "Least time in a driving mode before leaving it")
+    coupled_fire_min_speed_rpm: float = Field(
+        550.0,
+        ge=0,
+        le=2000,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "rpm"},
+        description=(
+            "Least gearbox input speed (in gear) at which a stopped engine is fired coupled "
+            "(C1 and C0 locked, turned by the bus): above its stall speed by a margin for the "
+            "load steps of a gear engagement. Below it the engine is started with C0 open "
+            "while the P/M, C2 held, keeps driving"
+        ),
+    )
     coupled_below_idle_min_torque_nm: float = Field(
         350.0,
         ge=0,

@@ -228,6 +228,7 @@ def _clutch_fields(c: Clutches, dt: float) -> dict[str, Any]:
         launch_gain=c.launch_torque_gain,
         mode_dwell_ticks=_ticks(c.min_mode_dwell_s, dt),
         coupled_min_nm=c.coupled_below_idle_min_torque_nm,
+        coupled_fire_radps=c.coupled_fire_min_speed_rpm * RPM,
     )
 
 
@@ -402,6 +403,7 @@ class CompiledCalibration:
     launch_gain: float
     mode_dwell_ticks: int
     coupled_min_nm: float
+    coupled_fire_radps: float
     # control
     pm_bw: float
     engine_bw: float

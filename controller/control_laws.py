@@ -32,6 +32,7 @@ from controller._native import PACKAGE_ROOT
 from controller.compiled import CompiledCalibration
 from controller.derived import Derived
 from controller.modes import (
+    ENGINE_DRIVE_BRIDGED,
     MODE_CLUTCHES,
     STANDSTILL_CRANK_READY,
     STANDSTILL_ENGINE_OFF,
@@ -50,9 +51,11 @@ _S_ENGINE_OFF: Final = SubState.ENGINE_OFF
 _S_ENGINE_STOPPING: Final = SubState.ENGINE_STOPPING
 _S_FIRING: Final = SubState.FIRING
 _S_IDLING: Final = SubState.IDLING
+_S_LAUNCH: Final = SubState.LAUNCH
 _S_STOP_TO_RESTART: Final = SubState.STOP_TO_RESTART
 _S_RELEASING: Final = SubState.RELEASING
 _M_STANDSTILL: Final = Mode.STANDSTILL
+_M_ENGINE_DRIVE: Final = Mode.ENGINE_DRIVE
 _ON: Final = Clutch.ON
 _OFF: Final = Clutch.OFF
 _HOLD: Final = Clutch.HOLD
@@ -107,6 +110,26 @@ class Outputs:
         self.reconnect = False
 
 
+def _pm_bridge_wanted(
+    f: SensorFrame, c: CompiledCalibration, d: Derived, hydraulics_inhibited: bool
+) -> bool:
+    """Engine drive keeps C2 (held, never newly engaged) while the engine does not yet drive
+    coupled, the accelerator is pressed, the bus moves (at rest the standstill modes restart
+    it: with the bridge's C0 command the hill hold read a drive torque and let go, and 0222
+    rolled back) and the accumulator is above p_min: the P/M keeps
+    driving through a crawl handover: it spins the coupler and the engine up through C0 slip,
+    the engine fires there and launches on (:func:`controller.launch.pm_bridge_launch`),
+    until C0 locks with the engine running."""
+    return (
+        c.hydraulics
+        and not hydraulics_inhibited
+        and d.accel_on
+        and f.vehicle_speed_mps >= c.stop_mps
+        and f.accumulator_pressure_pa > c.p_min_pa
+        and not (f.engine_running and f.c0_locked)
+    )
+
+
 class StandstillPolicy:
     """Whether the engine is wanted, and at standstill whether it stays off (start-stop).
 
@@ -146,6 +169,8 @@ class StandstillPolicy:
         engine stays on at standstill."""
         if mode is not _M_STANDSTILL:
             o.engine_wanted = mode in _ENGINE_WANTED
+            if mode is _M_ENGINE_DRIVE and _pm_bridge_wanted(f, c, d, hydraulics_inhibited):
+                return ENGINE_DRIVE_BRIDGED
             return MODE_CLUTCHES[mode]
         o.engine_wanted = False
         running = f.engine_running
@@ -400,9 +425,20 @@ def engine_drive(
         # restart there (the engine_stalled transition) rather than crank the bus
         o.friction = max(o.friction, c.hold_nm)
         o.sub = _S_STOP_TO_RESTART
+    elif f.c1_locked and seq.cmd[2] > 0.0:
+        # the crawl bridge (C2 held): the P/M spins the coupler and the unfuelled engine up
+        # through C0 slip while driving (controller.launch.pm_bridge_launch); the engine is
+        # fuelled once it turns at the coupled firing floor, and fires decoupled by C0's slip
+        if we >= c.coupled_fire_radps:
+            o.fuel = True
+            o.sub = _S_FIRING
+            starter.run(c, False)
+        else:
+            o.sub = _S_LAUNCH
     elif (
         f.c1_locked
         and we >= c.firing_radps
+        and d.w_gbin >= c.coupled_fire_radps
         and c.engine_runs_coupled(d.w_gbin, d.carrier_demand_nm)
     ):
         o.fuel = True  # turned by the vehicle: it fires without the starter

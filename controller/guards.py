@@ -153,6 +153,24 @@ def engine_cannot_run_coupled(f: SensorFrame, c: CompiledCalibration, t: Timers)
     return not engine_can_run_coupled(f, c, t)
 
 
+def _below_coupled_fire_floor(f: SensorFrame, c: CompiledCalibration) -> bool:
+    """In gear, the gearbox input below the least speed a stopped engine is fired coupled at
+    (coupled_fire_min_speed_rpm: its stall speed plus a margin). In neutral (mid-shift) not:
+    the gear to come decides."""
+    if f.gear <= 0:
+        return False
+    return c.gearbox_input_radps(f.vehicle_speed_mps, f.gear) < c.coupled_fire_radps
+
+
+def carrier_fires_coupled(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """In gear, the bus turns the gearbox input at or above coupled_fire_min_speed_rpm: an
+    engine fired there, coupled, runs above its stall speed. A dynamic start at a crawl fired
+    the engine at 350-450 rpm as hydraulic drive's downshift engaged 1st (the carrier snapped
+    from 160 to 350 rpm), and it stalled on the next load step (campaign trips 0030, 0295,
+    0352: +4.5-6.8 %, heavy)."""
+    return f.gear > 0 and not _below_coupled_fire_floor(f, c)
+
+
 def dynamic_start_out_of_reach(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """No dynamic start can follow: the engine could not run coupled, or the bus stands
     (below the stop speed) with nothing turning the engine to firing speed. A bus still
@@ -160,8 +178,9 @@ def dynamic_start_out_of_reach(f: SensorFrame, c: CompiledCalibration, t: Timers
     fires it as the bus turns it). Without the standing case a crush-loaded bus at rest on
     +7.3 % with the accumulator drained (demand enough to lug, so "can run coupled") had
     neither way out and stood in hydraulic drive at p_min to the end of the trip (campaign
-    trip-12-0080)."""
-    if not engine_can_run_coupled(f, c, t):
+    trip-12-0080). Below coupled_fire_min_speed_rpm in gear engine drive takes over too: it
+    starts the engine with C0 open while the P/M, C2 held, keeps driving."""
+    if not engine_can_run_coupled(f, c, t) or _below_coupled_fire_floor(f, c):
         return True
     return f.vehicle_speed_mps < c.stop_mps and not engine_can_fire(f, c, t)
 

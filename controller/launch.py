@@ -38,7 +38,9 @@ def c0_launch(
     if (
         f.c1_locked
         and not f.engine_running
-        and not (w_gbin >= c.firing_radps and c.engine_runs_coupled(w_gbin, d.carrier_demand_nm))
+        and not (
+            w_gbin >= c.coupled_fire_radps and c.engine_runs_coupled(w_gbin, d.carrier_demand_nm)
+        )
     ):
         # a dead engine coupled at a crawl or at rest: let go, and stay open while it is
         # cranked (the starter must turn the engine, not the bus) and until it runs; then
@@ -99,3 +101,61 @@ def c0_launch(
         + c.drag_nm_at(we)
     )
     return cap, (clamp(tq / wot, 0.0, 1.0) if wot > 1.0 else 0.0)
+
+
+def pm_bridge_launch(
+    c: CompiledCalibration, f: SensorFrame, d: Derived, prev: float
+) -> tuple[float, float | None, float]:
+    """Launch control of C0 in the crawl bridge (engine drive with C2 held, C1 locked: the
+    P/M, the engine and the coupler turn together behind C0): C0 slips carrying the demand,
+    at most what the engine (as in :func:`c0_launch`) and the P/M give; the P/M holds the
+    coupler at the launch speed while the engine is not running (it is fuelled at
+    coupled_fire_min_speed_rpm and fires there), then both drive until C0 locks.
+
+    Returns the C0 command, the throttle (None while the engine does not run) and the P/M's
+    carrier torque (N m). Where C0 would lock (in sync, the engine running and able to run
+    coupled) it locks: the bridge ends and :func:`c0_launch` takes over. Without the bridge
+    a crawl handover from hydraulic drive fired the engine coupled at 350-480 rpm (stalls:
+    campaign trips 0030, 0295, 0352) or opened C0 for 0.5-1.6 s of no drive while the
+    starter cranked (0352, 0187)."""
+    if d.ratio <= 0.0:
+        return prev, None, 0.0  # shift in progress: hold
+    we = f.engine_speed_radps
+    w_gbin = d.w_gbin
+    running = f.engine_running
+    demand_nm = c.launch_gain * d.carrier_demand_nm
+    if (
+        running
+        and abs(we - w_gbin) <= c.slip_tol_radps
+        and w_gbin >= c.stall_radps
+        and c.engine_runs_coupled(w_gbin, d.carrier_demand_nm)
+        and not c.lug_limited(w_gbin, d.carrier_demand_nm)
+    ):
+        return 1.0, None, 0.0
+    load = c.drag_nm_at(we) + c.accessory_nm_at(we, running)
+    # the P/M at full displacement less its friction; unfuelled, the engine's load is its
+    pm_nm = c.pm_max_ring_nm(f.accumulator_pressure_pa) * (1.0 - c.pm_loss_x)
+    if not running:
+        pm_nm -= load
+    pm_nm = 0.0 if pm_nm < 0.0 else pm_nm
+    engine_nm = 0.0
+    if running:
+        lug = (we - c.stall_radps) / (c.launch_radps - c.stall_radps)
+        engine_nm = 0.9 * c.wot_nm_at(we) * (0.0 if lug < 0.0 else (1.0 if lug > 1.0 else lug))
+    # below the launch speed a share of the P/M is kept for spinning the coupler up; once the
+    # engine runs, both drive through C0 until it locks (filling in only what the engine
+    # lacks of its launch torque was tried: 0352 2.9 % short against 1.5 %; a smaller share
+    # until the coupler breaks away above the gearbox input: 0172 1.45 -> 1.60 %)
+    share = 0.9 if we >= c.launch_radps else 0.6
+    avail = engine_nm + share * pm_nm
+    cap_nm = demand_nm if demand_nm < avail else avail
+    cap = clamp(cap_nm / c.c0_capacity_nm, 0.02, 1.0)
+    cap_nm = cap * c.c0_capacity_nm
+    spin = c.hd_inertia_kgm2 * c.engine_bw * (c.launch_radps - we)
+    if not running:
+        return cap, None, cap_nm + load + spin
+    pm_part = cap_nm - engine_nm
+    pm_part = 0.0 if pm_part < 0.0 else pm_part
+    wot = c.wot_nm_at(we)
+    tq = cap_nm - pm_part + c.engine_inertia_kgm2 * c.engine_bw * (c.launch_radps - we) + load
+    return cap, (clamp(tq / wot, 0.0, 1.0) if wot > 1.0 else 0.0), pm_part

@@ -262,17 +262,19 @@ TRANSITIONS: list[dict[str, Any]] = [
             g.hydraulic_drive_should_end,
             g.engine_can_fire,
             g.engine_can_run_coupled,
+            g.carrier_fires_coupled,
         ],
     },
     {
         # in a launch the engine's C0 launch outpowers the P/M at this pressure and the driver
         # asks for all of it: a dynamic start hands over while the P/M still drives (the
         # guard asks for a carrier above firing speed and a demand the engine runs coupled
-        # at: engine_can_fire and engine_can_run_coupled hold with it)
+        # at: engine_can_fire and engine_can_run_coupled hold with it), in gear and above the
+        # coupled firing floor (carrier_fires_coupled; below it the P/M drives on)
         "trigger": "hydraulic_drive_outpowered",
         "source": M.HYDRAULIC_DRIVE,
         "dest": M.DYNAMIC_HYDRAULIC_START,
-        "conditions": [g.dwell_elapsed, g.engine_outpowers_pm],
+        "conditions": [g.dwell_elapsed, g.engine_outpowers_pm, g.carrier_fires_coupled],
     },
     {
         # below idle speed the engine would drive the bus up to it if fired coupled, or

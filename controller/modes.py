@@ -99,6 +99,9 @@ MODE_CLUTCHES: dict[Mode, tuple[Clutch, Clutch, Clutch]] = {
 # Standstill with the engine stopped: everything locked and at rest, ready for a hydraulic
 # launch (the P/M turns the whole coupler, C0 and the gear connect it to the wheels).
 STANDSTILL_ENGINE_OFF: tuple[Clutch, Clutch, Clutch] = (ON, ON, ON)
+# Engine drive while the engine does not yet drive coupled at a crawl handover: C2 held (kept
+# if locked, never newly engaged) so that the P/M keeps driving (controller.control_laws).
+ENGINE_DRIVE_BRIDGED: tuple[Clutch, Clutch, Clutch] = (LAUNCH, ON, HOLD)
 # Standstill with the engine stopped where the P/M cannot launch the bus (below the pressure of
 # hydraulic_launch_holds_grade): C0 open, as the P/M crank from rest wants it, so that the
 # restart the next launch needs does not first wait for C0 to release. Held locked, the crank

@@ -49,7 +49,7 @@ from controller.faults import FaultMonitor
 from controller.fuel_hold import OverrunHold
 from controller.guards import Timers
 from controller.hill_hold import HillHold
-from controller.launch import c0_launch
+from controller.launch import c0_launch, pm_bridge_launch
 from controller.machine import BRAKING, REGEN_TIERS, ModeModel, build_machine, guard_table
 from controller.modes import BrakingTier, Clutch, Mode, SubState
 from controller.output_guards import guard_outputs
@@ -64,6 +64,7 @@ from controller.synchronisers import Synchronisers
 # metaclass (about 70 ns, against 7 ns for a global).
 _LAUNCH: Final = Clutch.LAUNCH
 _M_OFF: Final = Mode.OFF
+_M_ENGINE_DRIVE: Final = Mode.ENGINE_DRIVE
 _M_STANDSTILL: Final = Mode.STANDSTILL
 _M_STANDSTILL_HYDRAULIC_START: Final = Mode.STANDSTILL_HYDRAULIC_START
 _S_ACTIVE: Final = SubState.ACTIVE
@@ -214,7 +215,7 @@ class SupervisoryController:
         if self._fuel_hold.step(mode in _BRAKING, mode in _REGEN_TIERS, f, c):
             o.fuel = True
         if targets[0] is _LAUNCH:
-            self._launch(f, d, o, seq)
+            self._launch(f, d, o, seq, mode)
         if mode is not _M_OFF:
             self._hold(mode, f, d, o)
             overrun = overrun_brake_nm(c, d.w_gbin)
@@ -281,8 +282,20 @@ class SupervisoryController:
             carrier = c0_nm if carrier > c0_nm else carrier
         return carrier * d.ratio * c.eta_driveline
 
-    def _launch(self, f: SensorFrame, d: Derived, o: Outputs, seq: ClutchSequencer) -> None:
-        """C0 under launch control; its throttle while it slips takes over the law's."""
+    def _launch(
+        self, f: SensorFrame, d: Derived, o: Outputs, seq: ClutchSequencer, mode: Mode
+    ) -> None:
+        """C0 under launch control; its throttle while it slips takes over the law's. In the
+        crawl bridge (engine drive with C2 held, C1 locked) the P/M drives through it too."""
+        if seq.cmd[2] > 0.0 and f.c1_locked and mode is _M_ENGINE_DRIVE:
+            c = self.cal
+            seq.cmd[0], launch_throttle, pm_nm = pm_bridge_launch(c, f, d, seq.prev[0])
+            if launch_throttle is not None:
+                o.throttle = launch_throttle
+            o.x = pm_nm / d.kdp + c.pm_loss_x if pm_nm > 0.0 and d.kdp > 0.0 else 0.0
+            if o.sub is _S_ACTIVE:
+                o.sub = _S_LAUNCH
+            return
         seq.cmd[0], launch_throttle = c0_launch(
             self.cal,
             f,

@@ -114,11 +114,15 @@ def test_hydraulic_drive_always_has_a_way_out_at_rest(compiled: CompiledCalibrat
     assert g.engine_can_run_coupled(f, compiled, t)  # the demand is enough to lug
     assert not g.engine_can_fire(f, compiled, t)
     assert g.dynamic_start_out_of_reach(f, compiled, t)
-    # moving and turning the engine above firing speed: the dynamic start stays possible
+    # moving and turning the engine above firing speed: the dynamic start stays possible, from
+    # the coupled firing floor up (6 km/h: 640 rpm in 1st); below it (4 km/h: 430 rpm) a moving
+    # bus hands over to engine drive (the crawl handover: fired coupled there it stalled)
     w = 500.0 * 3.141592653589793 / 30.0
-    moving = dataclasses.replace(f, vehicle_speed_mps=4.0 * KMH, engine_speed_radps=w,
+    moving = dataclasses.replace(f, vehicle_speed_mps=6.0 * KMH, engine_speed_radps=w,
                                  carrier_speed_radps=w)  # fmt: skip
     assert not g.dynamic_start_out_of_reach(moving, compiled, t)
+    crawl = dataclasses.replace(moving, vehicle_speed_mps=4.0 * KMH)
+    assert g.dynamic_start_out_of_reach(crawl, compiled, t)
 
 
 @pytest.mark.slow

@@ -265,10 +265,14 @@ def test_dynamic_start_out_of_reach() -> None:
     assert g.dynamic_start_out_of_reach(crawl, C, T)
     # standing (below the stop speed) but lugging is allowed (demand above the coupled minimum):
     # out of reach only while nothing turns the engine to firing speed
-    c = replace(C, coupled_min_nm=0.0)
+    # (without the coupled firing floor: in gear just above the stop speed the gearbox input is
+    # below it, and below it a moving bus is out of reach too: engine drive takes over)
+    c = replace(C, coupled_min_nm=0.0, coupled_fire_radps=0.0)
     rest = replace(HYDRAULIC, carrier_speed_radps=0.0, engine_speed_radps=0.0)
     frames = _frames(rest, "vehicle_speed_mps", C.stop_mps)
     assert _over(g.dynamic_start_out_of_reach, frames, c) == (True, False, False)
+    floor = replace(C, coupled_min_nm=0.0)
+    assert _over(g.dynamic_start_out_of_reach, frames, floor) == (True, True, True)
     turned = replace(rest, vehicle_speed_mps=0.0, carrier_speed_radps=C.firing_radps)
     assert not g.dynamic_start_out_of_reach(turned, c, T)
     turned = replace(rest, vehicle_speed_mps=0.0, engine_speed_radps=C.firing_radps)

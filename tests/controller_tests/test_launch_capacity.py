@@ -80,14 +80,16 @@ def test_dead_engine_coupled_below_firing_speed_lets_go_even_under_demand() -> N
     big = C.coupled_min_nm  # enough to run coupled below idle
     for w in (0.0, _down(C.firing_radps)):
         assert _launch(w_gbin=w, demand_nm=big, accel_on=True, prev=1.0, **DEAD) == OPEN, w
-    # from the firing speed up, with the demand it may run coupled at: the launch logic goes
-    # on (an open C0 slips under launch control; a locked one still opens below 1.02 x stall)
+    # from the coupled firing floor up (coupled_fire_min_speed_rpm, 550 rpm: no stopped engine
+    # is fired coupled below it, since the crawl handover; before, from the firing speed),
+    # with the demand it may run coupled at: the launch logic goes on (an open C0 slips under
+    # launch control; a locked one still opens below 1.02 x stall)
     slipping = {**DEAD, "c0_locked": False}
-    for w in (C.firing_radps, 1.2 * C.firing_radps):
+    for w in (C.coupled_fire_radps, 1.2 * C.coupled_fire_radps):
         r = _launch(w_gbin=w, demand_nm=big, accel_on=True, **slipping)
         assert r[1] is not None and r[0] >= 0.02, w
-    r = _launch(w_gbin=_down(C.firing_radps), demand_nm=big, accel_on=True, **slipping)
-    assert r == OPEN
+    for w in (_down(C.coupled_fire_radps), C.firing_radps):
+        assert _launch(w_gbin=w, demand_nm=big, accel_on=True, **slipping) == OPEN, w
     assert _launch(w_gbin=C.firing_radps, demand_nm=big, accel_on=True, **DEAD) == OPEN
     assert _launch(w_gbin=W_CRUISE, accel_on=True, prev=1.0, **DEAD) == LOCK
 

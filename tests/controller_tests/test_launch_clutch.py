@@ -172,7 +172,7 @@ def test_an_unwanted_stopped_engine_turned_by_the_bus_keeps_c0_locked() -> None:
     opens C0 before it is dragged below idle) only when fuelled, cranked, or wanted and
     stopped. A stopped engine no mode wants, turned through C1 just below idle speed,
     is no launch: C0 stays as locked as it is."""
-    from controller import SupervisoryController
+    from controller import Mode, SupervisoryController
     from controller.control_laws import Outputs
     from controller.sequencer import ClutchSequencer
 
@@ -197,6 +197,6 @@ def test_an_unwanted_stopped_engine_turned_by_the_bus_keeps_c0_locked() -> None:
         seq = ClutchSequencer()
         seq.cmd = [1.0, 1.0, 0.0]
         seq.prev = [1.0, 1.0, 0.0]
-        ctl._launch(f, d, o, seq)
+        ctl._launch(f, d, o, seq, Mode.ENGINE_DRIVE)  # C2 open: not the crawl bridge
         # wanted (to be started): launch control lets go below idle; not wanted: kept
         assert seq.cmd[0] == (0.0 if wanted else 1.0), wanted
