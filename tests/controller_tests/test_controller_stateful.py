@@ -12,7 +12,8 @@ single step:
   draws how fast released pressures fall, down to stuck, so that both branches are reached);
 - no P/M motoring at or below p_min, no pumping at or above p_max;
 - the clutch commands match the mode table (OFF -> 0; ON -> 0 or 1, and 1 outside the sequence
-  phases); never an engage and a release in the same tick;
+  phases; engine drive's P/M bridge only keeps a C2 already applied); never an engage and a
+  release in the same tick;
 - every command is finite and in range;
 - each persistent fault reaches limp home within its debounce time;
 - replaying the same frames into a fresh controller gives bit-identical commands (teardown).
@@ -37,6 +38,7 @@ from controller import SupervisoryController, load_calibration
 from controller.compiled import CompiledCalibration
 from controller.faults import FLOAT_FIELDS
 from controller.modes import (
+    ENGINE_DRIVE_BRIDGED,
     MODE_CLUTCHES,
     STANDSTILL_CRANK_READY,
     STANDSTILL_ENGINE_OFF,
@@ -242,6 +244,9 @@ class ControllerMachine(RuleBasedStateMachine):
             configs += [STANDSTILL_ENGINE_OFF, STANDSTILL_CRANK_READY]
             if sub is SubState.ENGINE_OFF:
                 configs = [STANDSTILL_ENGINE_OFF, STANDSTILL_CRANK_READY]
+        if mode is Mode.ENGINE_DRIVE and prev[2] > 0.0:
+            # the P/M bridge of a crawl handover keeps C2 if locked; it never newly engages it
+            configs.append(ENGINE_DRIVE_BRIDGED)
         if sub in (SubState.ENGINE_STOPPING, SubState.STOP_TO_RESTART):
             # C1 out of the engine's reach: not asked for until engine and carrier are at rest
             configs += [(cfg[0], Clutch.HOLD, cfg[2]) for cfg in configs]
