@@ -61,16 +61,22 @@ class HillHold:
             self.spent = False
             self.ticks = 0
             return c.hold_nm
+        hop_armed_now = False
         if standing and not self.armed and not self.spent:
             # come to rest with the accelerator still pressed (a hop): held all the same
             self.armed = True
             self.ticks = 0
+            hop_armed_now = True
         if not standing:
             self.spent = False
         if not self.armed:
             return 0.0
         self.ticks += 1
-        if drive_wheel_nm >= needed or self.ticks > c.launch_hold_ticks:
+        # On the tick a hop arms the hold, the drive estimate is still that of the command
+        # before the bus came to rest, which the standstill mode is taking away (the crawl
+        # bridge's P/M torque, C2 releasing): judged on it, the hold let go at once and the bus
+        # rolled back on +4 %. The estimate counts from the next tick, a command of the stop.
+        if (drive_wheel_nm >= needed and not hop_armed_now) or self.ticks > c.launch_hold_ticks:
             self.armed = False
             self.spent = standing
             return 0.0

@@ -72,3 +72,21 @@ def test_hold_released_by_the_drive_stays_released_when_the_drive_drops() -> Non
     for _ in range(3):
         assert h.step(False, True, 2.0, BIG, 0.0) == 0.0
     assert not h.armed and not h.spent
+
+
+def test_a_hop_is_not_released_by_the_drive_of_the_command_before_the_stop() -> None:
+    """The crawl bridge drives with the P/M until the bus comes to rest; the standstill mode
+    then releases C2. On the tick the hop arms the hold, the drive estimate is still that last
+    bridged command's: judged on it the hold let go at once and Manhattan on +4 % rolled back
+    (81 ticks). The hold now counts the estimate from the next tick."""
+    need = C.launch_hold_nm
+    h = HillHold(C)
+    assert h.step(False, True, 0.5, BIG, need) == 0.0  # crawling, bridged
+    # first tick at rest, the stale estimate meets the need: held all the same
+    assert h.step(True, True, 0.0, BIG, need) == C.hold_nm
+    assert h.armed
+    # the stop's own command gives no drive: still held
+    assert h.step(True, True, 0.0, BIG, 0.0) == C.hold_nm
+    # a drive built up while held releases it, as before
+    assert h.step(True, True, 0.0, BIG, need) == 0.0
+    assert h.spent and not h.armed
