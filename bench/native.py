@@ -37,6 +37,7 @@ from controller import _native
 # signal records and enums (the bench builds them with fast constructors), the CLI, coverage and
 # diagram writers.
 MODULES: tuple[str, ...] = (
+    "controller/assist",
     "controller/compiled",
     "controller/control_laws",
     "controller/derived",

@@ -432,6 +432,43 @@ class Hydraulics(_Section):
         "least that much",
         default=1.1,
     )
+    full_load_assist: bool = Field(
+        False,
+        description="Engine drive at full load with C0 and C1 locked: C2 is synchronised and "
+        "the P/M adds what the driver asks beyond the engine's full-load torque "
+        "(controller.assist)",
+    )
+    assist_enter_pressure_bar: float = F(
+        0,
+        450,
+        "bar",
+        "The full-load assist begins only at or above this pressure; its torque is the whole "
+        "shortfall from this pressure up",
+        default=185.0,
+    )
+    assist_min_pressure_bar: float = F(
+        0,
+        450,
+        "bar",
+        "The full-load assist's torque falls linearly to zero from assist_enter_pressure down "
+        "to this pressure, where C2 is let go (hysteresis against assist_enter_pressure)",
+        default=170.0,
+    )
+    assist_min_torque_nm: float = F(
+        0,
+        1000,
+        "N m",
+        "The full-load assist begins only for a shortfall (carrier torque the demand asks "
+        "beyond the engine's full-load torque) of at least this much",
+        default=50.0,
+    )
+    assist_release_s: float = F(
+        0,
+        10,
+        "s",
+        "The full-load assist lets C2 go once it has asked no torque for this long",
+        default=0.5,
+    )
     crank_ring_torque_nm: float = F(0, 3000, "N m", "P/M torque cranking the engine")
     dynamic_start_throttle: float = F(0, 1, "1", "Throttle while the engine fires in a start")
     hybrid_enabled: bool = Field(..., description="Allow hybrid drive (C1 off, C2 on)")
@@ -462,6 +499,12 @@ class Hydraulics(_Section):
                 "hybrid_exit_pressure_bar",
                 self.hybrid_exit_pressure_bar,
                 "hysteresis: need hybrid_exit_pressure < hybrid_enter_pressure",
+            )
+        if not self.assist_min_pressure_bar < self.assist_enter_pressure_bar:
+            raise _problem(
+                "assist_min_pressure_bar",
+                self.assist_min_pressure_bar,
+                "hysteresis: need assist_min_pressure < assist_enter_pressure",
             )
         if not self.hybrid_min_speed_kmh < self.hybrid_max_speed_kmh:
             raise _problem(
@@ -862,6 +905,8 @@ class Calibration(BaseModel):
             "restart_min_pressure_bar",
             "hybrid_exit_pressure_bar",
             "hybrid_enter_pressure_bar",
+            "assist_min_pressure_bar",
+            "assist_enter_pressure_bar",
         ):
             v = getattr(hyd, name)
             if not low <= v <= high:

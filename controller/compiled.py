@@ -152,6 +152,11 @@ def _strategy_fields(a: Accumulator, h: Hydraulics, dt: float) -> dict[str, Any]
         hybrid_min_mps=h.hybrid_min_speed_kmh * KMH,
         hybrid_max_mps=h.hybrid_max_speed_kmh * KMH,
         hybrid_max_engine_nm=h.hybrid_max_engine_torque_nm,
+        assist=h.enabled and h.full_load_assist,
+        p_assist_enter_pa=h.assist_enter_pressure_bar * BAR,
+        p_assist_min_pa=h.assist_min_pressure_bar * BAR,
+        assist_min_nm=h.assist_min_torque_nm,
+        assist_release_ticks=_ticks(h.assist_release_s, dt),
     )
 
 
@@ -355,6 +360,11 @@ class CompiledCalibration:
     hybrid_min_mps: float
     hybrid_max_mps: float
     hybrid_max_engine_nm: float
+    assist: bool
+    p_assist_enter_pa: float
+    p_assist_min_pa: float
+    assist_min_nm: float
+    assist_release_ticks: int
     # pedals
     accel_on: float
     accel_off: float

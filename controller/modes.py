@@ -102,6 +102,9 @@ STANDSTILL_ENGINE_OFF: tuple[Clutch, Clutch, Clutch] = (ON, ON, ON)
 # Engine drive while the engine does not yet drive coupled at a crawl handover: C2 held (kept
 # if locked, never newly engaged) so that the P/M keeps driving (controller.control_laws).
 ENGINE_DRIVE_BRIDGED: tuple[Clutch, Clutch, Clutch] = (LAUNCH, ON, HOLD)
+# Engine drive at full load with the engine running coupled (C0 and C1 locked): C2 synchronised
+# and locked so that the P/M adds the torque the engine lacks (controller.assist).
+ENGINE_DRIVE_ASSISTED: tuple[Clutch, Clutch, Clutch] = (LAUNCH, ON, ON)
 # Standstill with the engine stopped where the P/M cannot launch the bus (below the pressure of
 # hydraulic_launch_holds_grade): C0 open, as the P/M crank from rest wants it, so that the
 # restart the next launch needs does not first wait for C0 to release. Held locked, the crank

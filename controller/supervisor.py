@@ -40,6 +40,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Final
 
+from controller.assist import FullLoadAssist, assist_carrier_nm
 from controller.calibration import Calibration
 from controller.compiled import CompiledCalibration
 from controller.control_laws import CONTROL_LAWS, Outputs, StandstillPolicy, c1_reconnect
@@ -51,7 +52,7 @@ from controller.guards import Timers
 from controller.hill_hold import HillHold
 from controller.launch import c0_launch, pm_bridge_launch
 from controller.machine import BRAKING, REGEN_TIERS, ModeModel, build_machine, guard_table
-from controller.modes import BrakingTier, Clutch, Mode, SubState
+from controller.modes import ENGINE_DRIVE_ASSISTED, BrakingTier, Clutch, Mode, SubState
 from controller.output_guards import guard_outputs
 from controller.overrun import overrun_brake_nm
 from controller.sequencer import ClutchSequencer
@@ -63,6 +64,7 @@ from controller.synchronisers import Synchronisers
 # Enum members as module constants: ``Mode.X`` is an attribute lookup through the enum
 # metaclass (about 70 ns, against 7 ns for a global).
 _LAUNCH: Final = Clutch.LAUNCH
+_OFF: Final = Clutch.OFF
 _M_OFF: Final = Mode.OFF
 _M_ENGINE_DRIVE: Final = Mode.ENGINE_DRIVE
 _M_STANDSTILL: Final = Mode.STANDSTILL
@@ -106,6 +108,7 @@ class SupervisoryController:
         self._sync = Synchronisers()
         self._starter = Starter(self.fault_policy)
         self._fuel_hold = OverrunHold()
+        self._assist = FullLoadAssist()
         self._shift = ShiftGate(calibration)
         self.gears = self._shift.gears
         self._fired: str | None = None
@@ -134,6 +137,7 @@ class SupervisoryController:
         self._sync.reset()
         self._starter.reset()
         self._fuel_hold.reset()
+        self._assist.reset()
         self._shift.reset()
         self._x = 0.0  # last commanded P/M displacement (the fault monitor's plausibility)
         self._last: CommandFrame | None = None  # last command (the hill hold's drive estimate)
@@ -203,7 +207,16 @@ class SupervisoryController:
         d.update(f, c)
         o = self._out
         o.begin(d.brake_nm)
-        targets = c1_reconnect(mode, f, c, d, o, self._policy.decide(mode, f, c, d, o, inhibited))
+        targets = self._policy.decide(mode, f, c, d, o, inhibited)
+        # engine drive at full load (not in the crawl bridge): the P/M assists (controller.assist)
+        assisting = (
+            mode is _M_ENGINE_DRIVE and targets[2] is _OFF and self._assist.step(f, c, d, inhibited)
+        )
+        if assisting:
+            targets = ENGINE_DRIVE_ASSISTED
+        else:
+            self._assist.reset()
+        targets = c1_reconnect(mode, f, c, d, o, targets)
         seq = self._seq
         seq.step(c, f, d, targets, faults, policy)
         sync = self._sync
@@ -211,11 +224,13 @@ class SupervisoryController:
         if not seq.sequenced or sync.pm_i_active or sync.c0_i_active or sync.engine_i != 0.0:
             sync.step(c, f, d, o, seq.syncing, targets[2])
         CONTROL_LAWS[mode](f, c, d, o, seq, self._starter)
+        if assisting and f.c2_locked and seq.cmd[2] > 0.0:
+            self._assist_law(f, d, o)
         # a brake tap does not stop a running engine (controller.fuel_hold)
         if self._fuel_hold.step(mode in _BRAKING, mode in _REGEN_TIERS, f, c):
             o.fuel = True
         if targets[0] is _LAUNCH:
-            self._launch(f, d, o, seq, mode)
+            self._launch(f, d, o, seq, mode, assisting)
         if mode is not _M_OFF:
             self._hold(mode, f, d, o)
             overrun = overrun_brake_nm(c, d.w_gbin)
@@ -282,12 +297,34 @@ class SupervisoryController:
             carrier = c0_nm if carrier > c0_nm else carrier
         return carrier * d.ratio * c.eta_driveline
 
+    def _assist_law(self, f: SensorFrame, d: Derived, o: Outputs) -> None:
+        """Engine drive assisted (C0, C1 and C2 locked, :mod:`controller.assist`): the P/M's
+        displacement for the shortfall plus its own friction (pm_loss_feedforward: with C2
+        locked it loads the carrier whatever the P/M gives; uncompensated, 45 s held at 150 bar
+        with next to nothing asked cost 270 N m at the wheels), and full throttle while it
+        gives anything."""
+        c = self.cal
+        kdp = d.kdp
+        if kdp <= 0.0:
+            return
+        nm = assist_carrier_nm(f, c, d)
+        if nm > 0.0 and o.fuel:
+            o.throttle = 1.0
+        o.x = nm / kdp + c.pm_loss_x
+
     def _launch(
-        self, f: SensorFrame, d: Derived, o: Outputs, seq: ClutchSequencer, mode: Mode
+        self,
+        f: SensorFrame,
+        d: Derived,
+        o: Outputs,
+        seq: ClutchSequencer,
+        mode: Mode,
+        assisting: bool = False,
     ) -> None:
         """C0 under launch control; its throttle while it slips takes over the law's. In the
-        crawl bridge (engine drive with C2 held, C1 locked) the P/M drives through it too."""
-        if seq.cmd[2] > 0.0 and f.c1_locked and mode is _M_ENGINE_DRIVE:
+        crawl bridge (engine drive with C2 held, C1 locked) the P/M drives through it too; not
+        in the full-load assist (C0 locked, :mod:`controller.assist`)."""
+        if seq.cmd[2] > 0.0 and f.c1_locked and mode is _M_ENGINE_DRIVE and not assisting:
             c = self.cal
             seq.cmd[0], launch_throttle, pm_nm = pm_bridge_launch(c, f, d, seq.prev[0])
             if launch_throttle is not None:

@@ -38,6 +38,7 @@ from controller import SupervisoryController, load_calibration
 from controller.compiled import CompiledCalibration
 from controller.faults import FLOAT_FIELDS
 from controller.modes import (
+    ENGINE_DRIVE_ASSISTED,
     ENGINE_DRIVE_BRIDGED,
     MODE_CLUTCHES,
     STANDSTILL_CRANK_READY,
@@ -247,6 +248,9 @@ class ControllerMachine(RuleBasedStateMachine):
         if mode is Mode.ENGINE_DRIVE and prev[2] > 0.0:
             # the P/M bridge of a crawl handover keeps C2 if locked; it never newly engages it
             configs.append(ENGINE_DRIVE_BRIDGED)
+        if mode is Mode.ENGINE_DRIVE:
+            # the full-load assist synchronises and locks C2 (controller.assist)
+            configs.append(ENGINE_DRIVE_ASSISTED)
         if sub in (SubState.ENGINE_STOPPING, SubState.STOP_TO_RESTART):
             # C1 out of the engine's reach: not asked for until engine and carrier are at rest
             configs += [(cfg[0], Clutch.HOLD, cfg[2]) for cfg in configs]
