@@ -49,11 +49,19 @@ COUNT_BAND_MIN = 3
 # branches' bands except C1, which follows i16d's braking rule. On i16a alone (the hill-launch
 # rules of docs/campaign.md, Findings, with the neutral refusal back): manhattan 50.05 %,
 # 55/40/39, 34; ocbc 39.07 %, 100/51/67, 55. i16b and i16d merged: manhattan 52.48 %, 51/15/37,
-# 32; ocbc 38.18 %, 88/33/56, 49. All three merged (measured on main):
+# 32; ocbc 38.18 %, 88/33/56, 49. All three merged (measured on main): cbd 45.76 %, 15/3/17,
+# 14; manhattan 52.07 %, 51/13/35, 28; ocbc 38.09 %, 89/33/59, 50.
+# Re-centred on branch i19b for the full-load assist (controller/assist.py: in engine drive at
+# full load from 185 bar the P/M adds the engine's shortfall through C2): on OCBC 35 assists,
+# one per full-pedal acceleration (27 more C2 engagements, synchronised), and the energy they
+# spend leaves room for regeneration (recovery 38.10 -> 40.63 %); Manhattan 52.39 -> 52.78 %,
+# C2 36 -> 37; CBD unchanged. Measured with `hhb simulate --cycle ../shared/cycles/X.csv` on
+# i19b; before, at e478bdd: cbd 45.76 %, 15/3/17, 14; manhattan 52.39 %, 51/13/36, 28; ocbc
+# 38.10 %, 89/33/59, 50.
 CENTRES = {
     "cbd": (45.76, {"c0": 15, "c1": 3, "c2": 17}, 14),
-    "manhattan": (52.07, {"c0": 51, "c1": 13, "c2": 35}, 28),
-    "ocbc": (38.09, {"c0": 89, "c1": 33, "c2": 59}, 50),
+    "manhattan": (52.78, {"c0": 51, "c1": 13, "c2": 37}, 28),
+    "ocbc": (40.63, {"c0": 88, "c1": 34, "c2": 86}, 49),
 }
 
 
