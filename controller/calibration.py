@@ -440,7 +440,53 @@ class Hydraulics(_Section):
     hybrid_min_speed_kmh: float = F(0, 100, "km/h", "Hybrid drive window: lowest speed")
     hybrid_max_speed_kmh: float = F(0, 120, "km/h", "Hybrid drive window: highest speed")
     hybrid_max_engine_torque_nm: float = F(
-        0, 3000, "N m", "Hybrid drive ends when the engine would need more than this"
+        0,
+        3000,
+        "N m",
+        "Hybrid drive may start only where the engine's share of the demand (1 / (1 + beta) of "
+        "the carrier torque: sun, ring and carrier stand as 1 : beta : -(1 + beta)) is at most "
+        "this; it ends above this plus hybrid_torque_hysteresis_nm",
+    )
+    hybrid_min_engine_torque_nm: float = F(
+        0,
+        3000,
+        "N m",
+        "Hybrid drive may start only where the engine's share of the demand is at least this "
+        "(a demand worth splitting); it ends below this less hybrid_torque_hysteresis_nm",
+        default=0.0,
+    )
+    hybrid_torque_hysteresis_nm: float = F(
+        0,
+        500,
+        "N m",
+        "Hysteresis of the hybrid-drive torque window: it ends this far outside the engine "
+        "torques it may start at",
+        default=0.0,
+    )
+    hybrid_speed_hysteresis_kmh: float = F(
+        0,
+        20,
+        "km/h",
+        "Hysteresis of the hybrid-drive speed window: it ends this far outside "
+        "[hybrid_min_speed_kmh, hybrid_max_speed_kmh]",
+        default=0.0,
+    )
+    hybrid_shift_margin_kmh: float = F(
+        0,
+        20,
+        "km/h",
+        "Hybrid drive ends this far inside the shift schedule's up- and downshift speeds of "
+        "the gear engaged (a gear change is made in engine drive, not with C1 open) and may "
+        "start only twice as far inside them",
+        default=0.0,
+    )
+    hybrid_min_dwell_s: float = F(
+        0,
+        30,
+        "s",
+        "Least time in hybrid drive before its window may end it (braking, a stop, a fault "
+        "end it at once)",
+        default=0.0,
     )
 
     @model_validator(mode="after")
@@ -462,6 +508,12 @@ class Hydraulics(_Section):
                 "hybrid_exit_pressure_bar",
                 self.hybrid_exit_pressure_bar,
                 "hysteresis: need hybrid_exit_pressure < hybrid_enter_pressure",
+            )
+        if not self.hybrid_min_engine_torque_nm < self.hybrid_max_engine_torque_nm:
+            raise _problem(
+                "hybrid_min_engine_torque_nm",
+                self.hybrid_min_engine_torque_nm,
+                "broken ordering: need hybrid_min_engine_torque < hybrid_max_engine_torque",
             )
         if not self.hybrid_min_speed_kmh < self.hybrid_max_speed_kmh:
             raise _problem(

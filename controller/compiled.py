@@ -152,6 +152,11 @@ def _strategy_fields(a: Accumulator, h: Hydraulics, dt: float) -> dict[str, Any]
         hybrid_min_mps=h.hybrid_min_speed_kmh * KMH,
         hybrid_max_mps=h.hybrid_max_speed_kmh * KMH,
         hybrid_max_engine_nm=h.hybrid_max_engine_torque_nm,
+        hybrid_min_engine_nm=h.hybrid_min_engine_torque_nm,
+        hybrid_torque_hyst_nm=h.hybrid_torque_hysteresis_nm,
+        hybrid_speed_hyst_mps=h.hybrid_speed_hysteresis_kmh * KMH,
+        hybrid_shift_margin_mps=h.hybrid_shift_margin_kmh * KMH,
+        hybrid_dwell_ticks=_ticks(h.hybrid_min_dwell_s, dt),
     )
 
 
@@ -355,6 +360,11 @@ class CompiledCalibration:
     hybrid_min_mps: float
     hybrid_max_mps: float
     hybrid_max_engine_nm: float
+    hybrid_min_engine_nm: float
+    hybrid_torque_hyst_nm: float
+    hybrid_speed_hyst_mps: float
+    hybrid_shift_margin_mps: float
+    hybrid_dwell_ticks: int
     # pedals
     accel_on: float
     accel_off: float

@@ -31,8 +31,10 @@ from typing import Final
 from controller._native import PACKAGE_ROOT
 from controller.compiled import CompiledCalibration
 from controller.derived import Derived
+from controller.guards import hybrid_outside_window
 from controller.modes import (
     ENGINE_DRIVE_BRIDGED,
+    HYBRID_DRIVE_COUPLED,
     MODE_CLUTCHES,
     STANDSTILL_CRANK_READY,
     STANDSTILL_ENGINE_OFF,
@@ -54,8 +56,10 @@ _S_IDLING: Final = SubState.IDLING
 _S_LAUNCH: Final = SubState.LAUNCH
 _S_STOP_TO_RESTART: Final = SubState.STOP_TO_RESTART
 _S_RELEASING: Final = SubState.RELEASING
+_S_SYNCHRONISING: Final = SubState.SYNCHRONISING
 _M_STANDSTILL: Final = Mode.STANDSTILL
 _M_ENGINE_DRIVE: Final = Mode.ENGINE_DRIVE
+_M_HYBRID_DRIVE: Final = Mode.HYBRID_DRIVE
 _ON: Final = Clutch.ON
 _OFF: Final = Clutch.OFF
 _HOLD: Final = Clutch.HOLD
@@ -78,12 +82,14 @@ class Outputs:
     | engine_wanted | bool | the engine is meant to run (set by :class:`StandstillPolicy`) |
     | x_sync, throttle_sync | 1 or None | a synchroniser's P/M displacement / throttle, overriding ``x`` / ``throttle`` |
     | reconnect | bool | C1 withheld (:func:`c1_reconnect`): the engine is stopped, the bus brought to rest |
+    | hybrid_leaving | bool | hybrid drive is ending (latched by :class:`StandstillPolicy`): the P/M governs the engine to the carrier speed, C1 locks again |
     """
 
     __slots__ = (
         "engine_wanted",
         "friction",
         "fuel",
+        "hybrid_leaving",
         "reconnect",
         "start",
         "sub",
@@ -96,6 +102,7 @@ class Outputs:
     def __init__(self) -> None:
         self.begin(0.0)
         self.engine_wanted = False
+        self.hybrid_leaving = False
 
     def begin(self, brake_nm: float) -> None:
         """Defaults of a tick: nothing commanded but the friction the brake pedal asks for."""
@@ -108,6 +115,7 @@ class Outputs:
         self.x_sync: float | None = None
         self.throttle_sync: float | None = None
         self.reconnect = False
+        self.hybrid_leaving = False
 
 
 def _pm_bridge_wanted(
@@ -130,16 +138,30 @@ def _pm_bridge_wanted(
     )
 
 
+def hybrid_c1_wanted(f: SensorFrame, c: CompiledCalibration, leaving: bool) -> bool:
+    """Hybrid drive keeps (or locks) C1 with C2: entering, until C2 has locked (C1 is released
+    only with the P/M holding its share); leaving, once the engine is within the slip tolerance
+    of the carrier (the P/M governs it there), so that C1 is applied at no slip and the
+    hybrid_exit transition finds it locked."""
+    if leaving:
+        return (
+            bool(f.c1_locked)
+            or abs(f.engine_speed_radps - f.carrier_speed_radps) <= c.slip_tol_radps
+        )
+    return f.c1_locked and not f.c2_locked
+
+
 class StandstillPolicy:
     """Whether the engine is wanted, and at standstill whether it stays off (start-stop).
 
     State: ``stopped_ticks`` (ticks idling at standstill), ``stop_engine`` (decided to stop it)
     and ``standby`` (the drivetrain is being locked for engine-off: latched, so that the engine
-    speed wobbling as clutches apply does not flip the configuration). All three start afresh
-    at a mode change.
+    speed wobbling as clutches apply does not flip the configuration), and ``hybrid_leaving``
+    (hybrid drive's window has ended: latched, C1 locks again, :func:`hybrid_c1_wanted`). All
+    start afresh at a mode change.
     """
 
-    __slots__ = ("crank_ready", "standby", "stop_engine", "stopped_ticks")
+    __slots__ = ("crank_ready", "hybrid_leaving", "standby", "stop_engine", "stopped_ticks")
 
     def __init__(self) -> None:
         self.reset()
@@ -150,6 +172,7 @@ class StandstillPolicy:
         self.stop_engine = False
         self.standby = False
         self.crank_ready = False
+        self.hybrid_leaving = False
 
     def on_mode_change(self) -> None:
         """A mode change starts the policy afresh (as :meth:`reset`)."""
@@ -171,6 +194,14 @@ class StandstillPolicy:
             o.engine_wanted = mode in _ENGINE_WANTED
             if mode is _M_ENGINE_DRIVE and _pm_bridge_wanted(f, c, d, hydraulics_inhibited):
                 return ENGINE_DRIVE_BRIDGED
+            if mode is _M_HYBRID_DRIVE:
+                # hybrid drive's end is latched: the window's edge does not flip the law's
+                # engine speed target between the operating line and the carrier speed
+                if not self.hybrid_leaving and hybrid_outside_window(f, c):
+                    self.hybrid_leaving = True
+                leaving = o.hybrid_leaving = self.hybrid_leaving
+                if hybrid_c1_wanted(f, c, leaving):
+                    return HYBRID_DRIVE_COUPLED
             return MODE_CLUTCHES[mode]
         o.engine_wanted = False
         running = f.engine_running
@@ -465,21 +496,48 @@ def hybrid_drive(
     """Engine on its operating line for the demand; the P/M holds its speed through the ring."""
     running = f.engine_running
     o.fuel = running
+    if not running:
+        return
     we = f.engine_speed_radps
     kdp = d.kdp
-    if seq.sequenced and running and kdp > 0.0:
-        beta = c.beta
-        te = d.carrier_demand_nm / (1.0 + beta)
+    wot = c.wot_nm_at(we)
+    if wot <= 1.0:
+        return
+    demand = d.carrier_demand_nm
+    beta = c.beta
+    # sun : ring : carrier = 1 : beta : -(1 + beta); the engine's share, and what the engine
+    # gives on top for the accessories on its belt (without it the sun fell 85 rpm short of
+    # the carrier speed when leaving, and C1 never locked again)
+    te = demand / (1.0 + beta)
+    belt_nm = c.accessory_nm_at(we, True)
+    c2_on = f.c2_locked and seq.cmd[2] > 0.0
+    if not c2_on or kdp <= 0.0 or d.ratio <= 0.0:
+        if f.c1_locked:
+            # entering, C2 still synchronising (the P/M's free shaft to the ring): the engine
+            # drives alone, as in engine drive
+            o.throttle = demand / wot
+        else:
+            # C1 open without the P/M: the engine holds its speed (at least idle)
+            o.throttle_sync = engine_governor(c, c.idle_radps if we < c.idle_radps else we, we)
+        return
+    loss_x = c.pm_loss_x if f.ring_speed_radps > 1.0 else 0.0
+    if f.c1_locked:
+        # C1 and C2 locked (entering before C1 lets go, leaving once it has locked again):
+        # the split C1 open keeps, so that C1 carries next to nothing when it is released
+        o.throttle = (te + belt_nm) / wot
+        o.x = beta * te / kdp + loss_x
+        return
+    if o.hybrid_leaving:
+        # leaving: the P/M brings the engine to the carrier speed, where C1 locks again
+        w_target = f.carrier_speed_radps
+        o.sub = _S_SYNCHRONISING
+    else:
         w_target = c.operating_speed_radps(te)
-        if w_target < c.idle_radps:
-            w_target = c.idle_radps
-        err = we - w_target
-        wot = c.wot_nm_at(we)
-        o.throttle = (te - c.engine_inertia_kgm2 * c.engine_bw * err) / wot if wot > 1.0 else 0.0
-        o.x = (beta * te + c.hybrid_gain * err) / kdp
-    elif running:
-        # clutches still sequencing: the engine holds its speed (at least idle) meanwhile
-        o.throttle_sync = engine_governor(c, c.idle_radps if we < c.idle_radps else we, we)
+    if w_target < c.idle_radps:
+        w_target = c.idle_radps
+    err = we - w_target
+    o.throttle = (te + belt_nm - c.engine_inertia_kgm2 * c.engine_bw * err) / wot
+    o.x = (beta * te + c.hybrid_gain * err) / kdp + loss_x
 
 
 def regen_c1_open(

@@ -550,9 +550,17 @@ def z_below_z2_band(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
 
 
 # --- hybrid drive ------------------------------------------------------------------------------
+# Hybrid drive (C1 open, C2 on) is the speed coupling: sun (engine), ring (P/M) and carrier
+# torques stand as 1 : beta : -(1 + beta), so the engine gives 1 / (1 + beta) of the carrier
+# demand on its operating line and the P/M the rest, holding the engine's speed. Its window is
+# where the optimum (bench.optimum, `hhb optimum`) uses it: accelerations asking for more than
+# the engine gives well on its own, with the accumulator well charged. It is entered from
+# engine drive (C0 and C1 locked, C2 engaged first: controller.control_laws) and left back to
+# it once C1 is locked again (the P/M governs the engine to the carrier speed first).
 
 
 def _hybrid_engine_nm(f: SensorFrame, c: CompiledCalibration) -> float:
+    """The engine's share of the carrier torque the accelerator asks for (0 in neutral)."""
     ratio = c.overall_ratio(f.gear)
     if ratio <= 0.0:
         return 0.0
@@ -562,12 +570,46 @@ def _hybrid_engine_nm(f: SensorFrame, c: CompiledCalibration) -> float:
     return carrier_nm / (1.0 + c.beta)
 
 
+def _hybrid_pm_radps(f: SensorFrame, c: CompiledCalibration) -> float:
+    """The P/M (ring) speed the shift gate judges hybrid drive by: the gearbox input speed times
+    (1 + beta) / beta (the engine at rest; with it running the ring turns slower)."""
+    return c.gearbox_input_radps(f.vehicle_speed_mps, f.gear) * (1.0 + c.beta) / c.beta
+
+
+def _hybrid_shift_room_mps(f: SensorFrame, c: CompiledCalibration) -> float:
+    """How far the vehicle speed is inside the shift schedule's lines of the gear engaged at
+    this pedal (m/s; the smaller of the distances to the upshift and the downshift speed; a
+    large number where the gear has no such line)."""
+    g = f.gear
+    p = f.accel_pedal
+    p = 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)
+    v = f.vehicle_speed_mps
+    room = 1.0e9
+    if 1 <= g < c.n_gears:
+        lo, hi = c.up_mps[g - 1]
+        room = lo + (hi - lo) * p - v
+    if g >= 2:
+        lo, hi = c.down_mps[g - 2]
+        below = v - (lo + (hi - lo) * p)
+        if below < room:
+            room = below
+    return room
+
+
 def hybrid_window_entered(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    """Pressure high, speed in the window, engine running, demand the P/M can balance."""
+    """Engine drive may hand over to hybrid drive: hybrid enabled, engine running coupled (C0
+    and C1 locked, a gear engaged), accelerator pressed, pressure at or above
+    hybrid_enter_pressure_bar, speed in [hybrid_min_speed_kmh, hybrid_max_speed_kmh] and twice
+    hybrid_shift_margin_kmh inside the gear's shift lines, the engine's share of the demand in
+    [hybrid_min_engine_torque_nm, hybrid_max_engine_torque_nm], the P/M's share within 0.9 of
+    its torque at the pressure and its speed within 0.9 of the shift gate's limit (which
+    forces an upshift there)."""
     if not (
         c.hybrid
         and not t.hydraulics_inhibited
         and f.engine_running
+        and f.c0_locked
+        and f.c1_locked
         and f.gear != 0
         and f.accel_pedal >= c.accel_on
     ):
@@ -576,22 +618,66 @@ def hybrid_window_entered(f: SensorFrame, c: CompiledCalibration, t: Timers) -> 
         return False
     if not c.hybrid_min_mps <= f.vehicle_speed_mps <= c.hybrid_max_mps:
         return False
+    if _hybrid_shift_room_mps(f, c) < 2.0 * c.hybrid_shift_margin_mps:
+        return False
+    if _hybrid_pm_radps(f, c) > 0.9 * c.pm_speed_margin * c.pm_max_speed_radps:
+        return False
     te = _hybrid_engine_nm(f, c)
-    return te <= c.hybrid_max_engine_nm and c.beta * te <= 0.9 * c.pm_max_ring_nm(
-        f.accumulator_pressure_pa
+    return (
+        c.hybrid_min_engine_nm <= te <= c.hybrid_max_engine_nm
+        and c.beta * te <= 0.9 * c.pm_max_ring_nm(f.accumulator_pressure_pa)
     )
 
 
-def hybrid_window_left(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
-    if (
-        t.hydraulics_inhibited
-        or f.accumulator_pressure_pa < c.p_hybrid_exit_pa
-        or f.accel_pedal < c.accel_off
-    ):
+def hybrid_outside_window(f: SensorFrame, c: CompiledCalibration) -> bool:
+    """The hybrid-drive window no longer holds, with its hysteresis (the exit side of
+    :func:`hybrid_window_entered`): engine not running, neutral, accelerator released, pressure
+    below hybrid_exit_pressure_bar, speed more than hybrid_speed_hysteresis_kmh outside the
+    window or within hybrid_shift_margin_kmh of a shift line, the engine's share more than
+    hybrid_torque_hysteresis_nm outside its window, the P/M's share beyond its torque or its
+    speed beyond 0.95 of the shift gate's limit. The hybrid-drive law and the clutch targets read it
+    too (the P/M then governs the engine to the carrier speed and C1 locks again)."""
+    if not f.engine_running or f.gear == 0 or f.accel_pedal < c.accel_off:
         return True
-    if not 0.9 * c.hybrid_min_mps <= f.vehicle_speed_mps <= 1.05 * c.hybrid_max_mps:
+    if f.accumulator_pressure_pa < c.p_hybrid_exit_pa:
+        return True
+    v = f.vehicle_speed_mps
+    hyst = c.hybrid_speed_hyst_mps
+    if not c.hybrid_min_mps - hyst <= v <= c.hybrid_max_mps + hyst:
+        return True
+    if _hybrid_shift_room_mps(f, c) < c.hybrid_shift_margin_mps:
+        return True
+    if _hybrid_pm_radps(f, c) > 0.95 * c.pm_speed_margin * c.pm_max_speed_radps:
         return True
     te = _hybrid_engine_nm(f, c)
-    return te > 1.1 * c.hybrid_max_engine_nm or c.beta * te > c.pm_max_ring_nm(
-        f.accumulator_pressure_pa
+    band = c.hybrid_torque_hyst_nm
+    if not c.hybrid_min_engine_nm - band <= te <= c.hybrid_max_engine_nm + band:
+        return True
+    return c.beta * te > c.pm_max_ring_nm(f.accumulator_pressure_pa)
+
+
+def hybrid_window_left(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """Hybrid drive should end: hydraulics inhibited or :func:`hybrid_outside_window`."""
+    return t.hydraulics_inhibited or hybrid_outside_window(f, c)
+
+
+def hybrid_dwell_elapsed(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """Hybrid drive has lasted hybrid_min_dwell_s (its window may end it only then)."""
+    return t.ticks_in_mode >= c.hybrid_dwell_ticks
+
+
+def c1_locked(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """C1 locked (sun and carrier turn together)."""
+    return bool(f.c1_locked)
+
+
+def hybrid_relock_out_of_reach(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """Hybrid drive cannot lock C1 again itself: the engine has stopped, the hydraulics are
+    inhibited, or the P/M can no longer govern the engine (pressure below the motoring cutoff,
+    a gear change under way). Engine drive then releases C2 and the engine synchronises C1."""
+    return (
+        not f.engine_running
+        or t.hydraulics_inhibited
+        or f.gear == 0
+        or f.accumulator_pressure_pa < c.p_motoring_off_pa
     )

@@ -307,10 +307,21 @@ TRANSITIONS: list[dict[str, Any]] = [
         "conditions": [g.dwell_elapsed, g.hybrid_window_entered],
     },
     {
+        # the window has ended and the P/M has governed the engine to the carrier speed, where
+        # C1 locked again (controller.control_laws.hybrid_drive): engine drive releases C2
         "trigger": "hybrid_exit",
         "source": M.HYBRID_DRIVE,
         "dest": M.ENGINE_DRIVE,
-        "conditions": [g.dwell_elapsed, g.hybrid_window_left],
+        "conditions": [g.hybrid_dwell_elapsed, g.hybrid_window_left, g.c1_locked],
+    },
+    {
+        # the P/M cannot bring the engine to C1 (engine stopped, pressure at the motoring
+        # cutoff, a gear change, hydraulics inhibited; each of them also ends the window): at
+        # once, engine drive releases C2 and the engine synchronises C1
+        "trigger": "hybrid_exit_unsynchronised",
+        "source": M.HYBRID_DRIVE,
+        "dest": M.ENGINE_DRIVE,
+        "conditions": [g.hybrid_relock_out_of_reach],
     },
     {
         "trigger": "engine_to_hydraulic",

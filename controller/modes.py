@@ -102,6 +102,11 @@ STANDSTILL_ENGINE_OFF: tuple[Clutch, Clutch, Clutch] = (ON, ON, ON)
 # Engine drive while the engine does not yet drive coupled at a crawl handover: C2 held (kept
 # if locked, never newly engaged) so that the P/M keeps driving (controller.control_laws).
 ENGINE_DRIVE_BRIDGED: tuple[Clutch, Clutch, Clutch] = (LAUNCH, ON, HOLD)
+# Hybrid drive while C1 is locked: entering, C2 is engaged before C1 is released (the P/M
+# takes its beta / (1 + beta) share while both are locked, so C1 lets go unloaded); leaving,
+# C1 locks again once the P/M has governed the engine to the carrier speed
+# (controller.control_laws).
+HYBRID_DRIVE_COUPLED: tuple[Clutch, Clutch, Clutch] = (ON, ON, ON)
 # Standstill with the engine stopped where the P/M cannot launch the bus (below the pressure of
 # hydraulic_launch_holds_grade): C0 open, as the P/M crank from rest wants it, so that the
 # restart the next launch needs does not first wait for C0 to release. Held locked, the crank

@@ -12,7 +12,8 @@ single step:
   draws how fast released pressures fall, down to stuck, so that both branches are reached);
 - no P/M motoring at or below p_min, no pumping at or above p_max;
 - the clutch commands match the mode table (OFF -> 0; ON -> 0 or 1, and 1 outside the sequence
-  phases; engine drive's P/M bridge only keeps a C2 already applied); never an engage and a
+  phases; engine drive's P/M bridge only keeps a C2 already applied; hybrid drive keeps C1 with C2
+  while it enters and leaves); never an engage and a
   release in the same tick;
 - every command is finite and in range;
 - each persistent fault reaches limp home within its debounce time;
@@ -39,6 +40,7 @@ from controller.compiled import CompiledCalibration
 from controller.faults import FLOAT_FIELDS
 from controller.modes import (
     ENGINE_DRIVE_BRIDGED,
+    HYBRID_DRIVE_COUPLED,
     MODE_CLUTCHES,
     STANDSTILL_CRANK_READY,
     STANDSTILL_ENGINE_OFF,
@@ -247,6 +249,9 @@ class ControllerMachine(RuleBasedStateMachine):
         if mode is Mode.ENGINE_DRIVE and prev[2] > 0.0:
             # the P/M bridge of a crawl handover keeps C2 if locked; it never newly engages it
             configs.append(ENGINE_DRIVE_BRIDGED)
+        if mode is Mode.HYBRID_DRIVE:
+            # C1 kept with C2: entering until C2 has locked, leaving once C1 locks again
+            configs.append(HYBRID_DRIVE_COUPLED)
         if sub in (SubState.ENGINE_STOPPING, SubState.STOP_TO_RESTART):
             # C1 out of the engine's reach: not asked for until engine and carrier are at rest
             configs += [(cfg[0], Clutch.HOLD, cfg[2]) for cfg in configs]

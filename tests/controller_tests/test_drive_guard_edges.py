@@ -1,12 +1,12 @@
 """The driving guards (controller/guards.py) at their torque and speed limits, to the bit.
 
 Completes test_guard_edges.py: the hybrid window's exit (each of its conditions alone, its
-speed band 0.9 x min .. 1.05 x max, 1.1 x the engine torque limit, the P/M's ring torque), the
-entry's torque limits, the hydraulic drive's demand limits against the P/M's ring torque at full
-displacement (entry fraction and exit fraction), the dynamic start's way out, and the guards
-that need the hydraulics or the engine. Where the compared quantity is a product, the
-threshold's calibration field is set (``dataclasses.replace``) so that it lies exactly on the
-quantity, then one floating-point step either side.
+speed and torque hysteresis bands, the P/M's ring torque and speed, the shift margin, the
+dwell to the tick), the entry's torque limits, the hydraulic drive's demand limits against
+the P/M's ring torque at full displacement (entry fraction and exit fraction), the dynamic
+start's way out, and the guards that need the hydraulics or the engine. Where the compared
+quantity is a product, the threshold's calibration field is set (``dataclasses.replace``) so
+that it lies exactly on the quantity, then one floating-point step either side.
 
 The demanded torques follow PHYSICS.md: the carrier torque is the wheel torque demand over the
 overall ratio and the driveline efficiency, the engine's share in hybrid drive (C1 open, the
@@ -15,7 +15,6 @@ sun) is the carrier torque / (1 + beta), and the P/M's ring torque is beta x tha
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
@@ -36,12 +35,16 @@ CONV = CompiledCalibration.from_calibration(load_calibration("conventional"))
 Guard = Callable[[SensorFrame, CompiledCalibration, Timers], bool]
 T = Timers()
 
-# in the hybrid window, half pedal: pressure between entry and p_max, speed mid-window, in gear
+# in the hybrid window, half pedal: pressure between entry and p_max, 16 km/h in 2nd (inside
+# its shift lines), the engine coupled (C0 and C1 locked)
 HYBRID = replace(
     FRAME,
     accel_pedal=0.5,
     accumulator_pressure_pa=0.5 * (C.p_hybrid_enter_pa + C.p_max_pa),
-    vehicle_speed_mps=0.5 * (C.hybrid_min_mps + C.hybrid_max_mps),
+    vehicle_speed_mps=16.0 / 3.6,
+    gear=2,
+    c0_locked=True,
+    c1_locked=True,
 )
 # hydraulic drive at half pedal, slow, accumulator half full, engine off
 HYDRAULIC = replace(
@@ -108,42 +111,64 @@ def _engine_nm(f: SensorFrame, c: CompiledCalibration = C) -> float:
 
 # --- hybrid drive: the exit --------------------------------------------------------------------
 
+# the exit's conditions one at a time: the other exit lines (shift margin, torque band, P/M
+# speed) moved out of the way
+ISO = replace(C, hybrid_shift_margin_mps=-1e9, hybrid_torque_hyst_nm=1e9, pm_speed_margin=1e3)
+
 
 def test_inside_the_window_hybrid_drive_stays() -> None:
     assert g.hybrid_window_entered(HYBRID, C, T)
     assert not g.hybrid_window_left(HYBRID, C, T)
+    assert not g.hybrid_relock_out_of_reach(HYBRID, C, T)
 
 
 def test_hybrid_exit_each_condition_alone() -> None:
     t = Timers()
     t.hydraulics_inhibited = True
     assert g.hybrid_window_left(HYBRID, C, t)
+    assert g.hybrid_relock_out_of_reach(HYBRID, C, t)
     edge = C.p_hybrid_exit_pa
     frames = _frames(HYBRID, "accumulator_pressure_pa", edge)
     assert _over(g.hybrid_window_left, frames) == (True, False, False)
     frames = _frames(HYBRID, "accel_pedal", C.accel_off)
-    assert _over(g.hybrid_window_left, frames) == (True, False, False)
+    assert _over(g.hybrid_window_left, frames, ISO) == (True, False, False)
+    # the engine stopped, or neutral (a gear change): left, and out of the P/M's reach
+    for f in (replace(HYBRID, engine_running=False), replace(HYBRID, gear=0)):
+        assert g.hybrid_window_left(f, C, T) and g.hybrid_relock_out_of_reach(f, C, T)
+
+
+def test_hybrid_relock_out_of_reach_below_the_motoring_cutoff() -> None:
+    frames = _frames(HYBRID, "accumulator_pressure_pa", C.p_motoring_off_pa)
+    assert _over(g.hybrid_relock_out_of_reach, frames) == (True, False, False)
+    assert C.p_motoring_off_pa < C.p_hybrid_exit_pa  # the window has ended long before
 
 
 def test_hybrid_exit_speed_band() -> None:
-    lo, hi = 0.9 * C.hybrid_min_mps, 1.05 * C.hybrid_max_mps
-    assert C.hybrid_min_mps > 0.0
+    hyst = C.hybrid_speed_hyst_mps
+    assert hyst > 0.0
+    lo, hi = C.hybrid_min_mps - hyst, C.hybrid_max_mps + hyst
     frames = _frames(HYBRID, "vehicle_speed_mps", lo)
-    assert _over(g.hybrid_window_left, frames) == (True, False, False)
+    assert _over(g.hybrid_window_left, frames, ISO) == (True, False, False)
     frames = _frames(HYBRID, "vehicle_speed_mps", hi)
-    assert _over(g.hybrid_window_left, frames) == (False, False, True)
-    # the band is wider than the entry window on both sides (hysteresis)
-    for v in (0.95 * C.hybrid_min_mps, 1.02 * C.hybrid_max_mps):
+    assert _over(g.hybrid_window_left, frames, ISO) == (False, False, True)
+    # inside the band but outside the entry window: neither enters nor leaves (hysteresis)
+    for v in (C.hybrid_min_mps - 0.5 * hyst, C.hybrid_max_mps + 0.5 * hyst):
         f = replace(HYBRID, vehicle_speed_mps=v)
-        assert not g.hybrid_window_left(f, C, T) and not g.hybrid_window_entered(f, C, T)
+        assert not g.hybrid_window_left(f, ISO, T) and not g.hybrid_window_entered(f, ISO, T)
 
 
-def test_hybrid_exit_at_1_1_times_the_engine_torque_limit() -> None:
-    assert _engine_nm(HYBRID) > 0.0
-    c, limits = _exact_engine_limit(HYBRID, C, 1.1)
-    assert math.isclose(c.eta_driveline, C.eta_driveline, rel_tol=1e-12)
-    cals = tuple(replace(c, hybrid_max_engine_nm=x) for x in limits)
-    # limit low (1.1 x limit < te): left; on it or above: stays
+def test_hybrid_exit_torque_band() -> None:
+    """The engine's share below hybrid_min_engine_torque_nm - hysteresis or above
+    hybrid_max_engine_torque_nm + hysteresis ends hybrid drive; inside the band it stays."""
+    te = _engine_nm(HYBRID)
+    band = C.hybrid_torque_hyst_nm
+    assert band > 0.0
+    c0 = replace(C, hybrid_shift_margin_mps=-1e9, pm_speed_margin=1e3)
+    xs = _solve(lambda x: x - band, te, te + band)
+    cals = tuple(replace(c0, hybrid_min_engine_nm=x) for x in xs)
+    assert _on(g.hybrid_window_left, HYBRID, cals) == (False, False, True)
+    xs = _solve(lambda x: x + band, te, te - band)
+    cals = tuple(replace(c0, hybrid_max_engine_nm=x) for x in xs)
     assert _on(g.hybrid_window_left, HYBRID, cals) == (True, False, False)
 
 
@@ -156,18 +181,61 @@ def test_hybrid_exit_when_the_pm_cannot_balance_the_engine() -> None:
     assert _on(g.hybrid_window_left, HYBRID, cals) == (True, False, False)
 
 
-def test_hybrid_exit_not_for_the_neutral_of_a_shift() -> None:
-    # a shift reports gear 0 for a moment: no carrier demand reaches the engine, no exit for it
-    assert not g.hybrid_window_left(replace(HYBRID, gear=0), C, T)
+def _pm_radps(f: SensorFrame, c: CompiledCalibration = C) -> float:
+    return c.gearbox_input_radps(f.vehicle_speed_mps, f.gear) * (1.0 + c.beta) / c.beta
+
+
+def test_hybrid_pm_speed_limits() -> None:
+    """Entry up to 0.9, exit above 0.95 of the shift gate's P/M speed limit (pm_speed_margin x
+    the maximum speed, where the gate forces an upshift), judged with the engine at rest."""
+    w = _pm_radps(HYBRID)
+    for factor, guard, want in (
+        (0.9, g.hybrid_window_entered, (False, True, True)),
+        (0.95, g.hybrid_window_left, (True, False, False)),
+    ):
+        ms = _solve(
+            lambda m, k=factor: k * m * C.pm_max_speed_radps,
+            w,
+            w / factor / C.pm_max_speed_radps,
+        )
+        cals = tuple(replace(C, pm_speed_margin=m) for m in ms)
+        assert _on(guard, HYBRID, cals) == want, factor
+
+
+def _up_line_mps(f: SensorFrame, c: CompiledCalibration = C) -> float:
+    lo, hi = c.up_mps[f.gear - 1]
+    return lo + (hi - lo) * f.accel_pedal
+
+
+def test_hybrid_shift_margin() -> None:
+    """Entry only twice hybrid_shift_margin_kmh inside the gear's shift speeds (at the pedal),
+    exit within once that margin: a gear change is made in engine drive. At 16 km/h in 2nd
+    the downshift line is the nearer; at 24 km/h the upshift line."""
+    lo, hi = C.down_mps[HYBRID.gear - 2]
+    below = HYBRID.vehicle_speed_mps - (lo + (hi - lo) * HYBRID.accel_pedal)
+    assert 0.0 < below < _up_line_mps(HYBRID) - HYBRID.vehicle_speed_mps
+    fast = replace(HYBRID, vehicle_speed_mps=24.0 / 3.6)
+    room = _up_line_mps(fast) - fast.vehicle_speed_mps
+    assert 0.0 < room < fast.vehicle_speed_mps - (lo + (hi - lo) * fast.accel_pedal)
+    c0 = replace(C, pm_speed_margin=1e3)  # 24 km/h in 2nd: the P/M's speed out of the way
+    for f, r in ((HYBRID, below), (fast, room)):
+        ms = _solve(lambda m: 2.0 * m, r, 0.5 * r)
+        cals = tuple(replace(c0, hybrid_shift_margin_mps=m) for m in ms)
+        assert _on(g.hybrid_window_entered, f, cals) == (True, True, False)
+        ms = _solve(lambda m: m, r, r)
+        cals = tuple(replace(c0, hybrid_shift_margin_mps=m) for m in ms)
+        assert _on(g.hybrid_window_left, f, cals) == (False, False, True)
 
 
 # --- hybrid drive: the entry's torque limits -------------------------------------------------
 
 
-def test_hybrid_entry_up_to_the_engine_torque_limit() -> None:
+def test_hybrid_entry_within_the_engine_torque_window() -> None:
     te = _engine_nm(HYBRID)
     cals = tuple(replace(C, hybrid_max_engine_nm=x) for x in (_down(te), te, _up(te)))
     assert _on(g.hybrid_window_entered, HYBRID, cals) == (False, True, True)
+    cals = tuple(replace(C, hybrid_min_engine_nm=x) for x in (_down(te), te, _up(te)))
+    assert _on(g.hybrid_window_entered, HYBRID, cals) == (True, True, False)
 
 
 def test_hybrid_entry_up_to_0_9_of_the_pm_ring_torque() -> None:
@@ -179,20 +247,43 @@ def test_hybrid_entry_up_to_0_9_of_the_pm_ring_torque() -> None:
     assert _on(g.hybrid_window_entered, HYBRID, cals) == (False, True, True)
 
 
+def test_hybrid_entry_needs_the_engine_coupled() -> None:
+    """Entered from engine drive only with C0 and C1 locked (C2 is engaged before C1 opens)."""
+    assert not g.hybrid_window_entered(replace(HYBRID, c0_locked=False), C, T)
+    assert not g.hybrid_window_entered(replace(HYBRID, c1_locked=False), C, T)
+
+
+def test_hybrid_dwell_to_the_tick() -> None:
+    assert C.hybrid_dwell_ticks == 100
+    t = Timers()
+    t.ticks_in_mode = C.hybrid_dwell_ticks - 1
+    assert not g.hybrid_dwell_elapsed(HYBRID, C, t)
+    t.ticks_in_mode = C.hybrid_dwell_ticks
+    assert g.hybrid_dwell_elapsed(HYBRID, C, t)
+
+
 # an overdrive top gear with a 1:1 final drive: the overall ratio is below 1, still a gear
 OVERDRIVE = replace(C, final_drive=1.0)
 
 
 def test_overall_ratio_below_one_is_still_a_gear() -> None:
-    top = replace(HYBRID, gear=C.n_gears, accel_pedal=0.12)
+    top = replace(HYBRID, gear=C.n_gears, accel_pedal=0.04)
     assert 0.0 < OVERDRIVE.overall_ratio(top.gear) < 1.0
     te = _engine_nm(top, OVERDRIVE)
     assert te > 0.0
-    # the entry's engine torque limit: on it enters, one step below it does not
-    cals = tuple(replace(OVERDRIVE, hybrid_max_engine_nm=x) for x in (_down(te), te))
+    # the hybrid window's engine torque limits in that gear (its other lines moved away)
+    od = replace(
+        OVERDRIVE,
+        hybrid_min_engine_nm=0.0,
+        hybrid_min_mps=0.0,
+        hybrid_max_mps=100.0,
+        hybrid_shift_margin_mps=-1e9,
+        pm_speed_margin=1e3,
+    )
+    cals = tuple(replace(od, hybrid_max_engine_nm=x) for x in (_down(te), te))
     assert _on(g.hybrid_window_entered, top, cals) == (False, True)
-    c, limits = _exact_engine_limit(top, OVERDRIVE, 1.1)
-    cals = tuple(replace(c, hybrid_max_engine_nm=x) for x in limits)
+    c, limits = _exact_engine_limit(top, od, 1.0)
+    cals = tuple(replace(c, hybrid_max_engine_nm=x - c.hybrid_torque_hyst_nm) for x in limits)
     assert _on(g.hybrid_window_left, top, cals) == (True, False, False)
     # the hydraulic drive's demand limits in that gear
     slow = replace(HYDRAULIC, gear=C.n_gears)
@@ -382,7 +473,7 @@ def test_in_neutral_nothing_is_demanded() -> None:
     any_demand = replace(C, coupled_min_nm=0.0)
     assert g.engine_can_run_coupled(replace(neutral, vehicle_speed_mps=0.0), any_demand, T)
     assert not g.engine_can_run_coupled(replace(neutral, vehicle_speed_mps=0.0), C, T)
-    # hybrid drive with the lowest engine torque limit (0): the neutral of a shift is no exit
+    # hybrid drive in neutral (a gear change): the P/M cannot govern the engine, it ends at
+    # once (hybrid_exit_unsynchronised) and engine drive synchronises C1 itself
     hybrid = replace(HYBRID, gear=0)
-    assert not g.hybrid_window_left(hybrid, replace(C, hybrid_max_engine_nm=0.0), T)
-    assert g.hybrid_window_left(HYBRID, replace(C, hybrid_max_engine_nm=0.0), T)  # in gear
+    assert g.hybrid_window_left(hybrid, C, T) and g.hybrid_relock_out_of_reach(hybrid, C, T)

@@ -59,9 +59,10 @@ def _rolling(w: float, p: float, **kw: object) -> SensorFrame:
 # hybrid drive's window: engine running, pressure high, mid-window speed, some pedal
 HYBRID = replace(
     FRAME,
-    accel_pedal=0.3,
+    accel_pedal=0.5,
     accumulator_pressure_pa=0.5 * (C.p_hybrid_enter_pa + C.p_max_pa),
-    vehicle_speed_mps=0.5 * (C.hybrid_min_mps + C.hybrid_max_mps),
+    vehicle_speed_mps=16.0 / 3.6,
+    gear=2,
     c0_locked=True,
     c1_locked=True,
     **ENGINE_IDLE,
@@ -181,11 +182,27 @@ CASES: dict[str, tuple[Mode, Case, dict[str, Case]]] = {
         Mode.HYBRID_DRIVE,
         (replace(HYBRID, accumulator_pressure_pa=C.p_hybrid_exit_pa - 1e5), LONG),
         {
-            "dwell_elapsed": (
+            "hybrid_dwell_elapsed": (
                 replace(HYBRID, accumulator_pressure_pa=C.p_hybrid_exit_pa - 1e5),
-                SHORT,
+                C.hybrid_dwell_ticks - 1,
             ),
             "hybrid_window_left": (HYBRID, LONG),
+            # the window has ended, C1 not yet locked again (the P/M governs the engine to it)
+            "c1_locked": (
+                replace(HYBRID, accumulator_pressure_pa=C.p_hybrid_exit_pa - 1e5, c1_locked=False),
+                LONG,
+            ),
+        },
+    ),
+    "hybrid_exit_unsynchronised": (
+        Mode.HYBRID_DRIVE,
+        # below the motoring cutoff with C1 open: at once, no dwell
+        (replace(HYBRID, accumulator_pressure_pa=C.p_motoring_off_pa - 1e5, c1_locked=False), 0),
+        {
+            "hybrid_relock_out_of_reach": (
+                replace(HYBRID, accumulator_pressure_pa=C.p_hybrid_exit_pa - 1e5, c1_locked=False),
+                0,
+            ),
         },
     ),
     "engine_to_hydraulic": (

@@ -24,13 +24,21 @@ from controller.signals import SensorFrame
 
 C = CompiledCalibration.from_calibration(load_calibration("baseline"))
 P_HIGH = C.p_max_pa - 1e5
-# a frame in the hybrid window: pressure above the entry level, speed inside, engine running
+# a frame in the hybrid window: pressure above the entry level, 16 km/h in 2nd at half pedal
+# (the engine's share inside its torque window, inside the gear's shift lines), engine coupled
 HYBRID = replace(
     FRAME,
-    accel_pedal=C.accel_on,
+    accel_pedal=0.5,
     accumulator_pressure_pa=max(C.p_hybrid_enter_pa, 0.5 * (C.p_hybrid_enter_pa + C.p_max_pa)),
-    vehicle_speed_mps=0.5 * (C.hybrid_min_mps + C.hybrid_max_mps),
+    vehicle_speed_mps=16.0 / 3.6,
+    gear=2,
+    c0_locked=True,
+    c1_locked=True,
 )
+# at the window's speed limits: 1st at 60 % pedal near the lowest speed, 3rd at half pedal near
+# the highest (the engine's share and the P/M's speed inside their limits there)
+HYBRID_SLOW = replace(HYBRID, gear=1, accel_pedal=0.6, vehicle_speed_mps=C.hybrid_min_mps)
+HYBRID_FAST = replace(HYBRID, gear=3, vehicle_speed_mps=C.hybrid_max_mps)
 
 # (name, guard, base frame, field, threshold, True when the signal is at or above it)
 CASES: list[
@@ -159,14 +167,6 @@ CASES: list[
         False,
     ),
     (
-        "hybrid_window_entered (pedal)",
-        g.hybrid_window_entered,
-        HYBRID,
-        "accel_pedal",
-        C.accel_on,
-        True,
-    ),
-    (
         "hybrid_window_entered (pressure)",
         g.hybrid_window_entered,
         HYBRID,
@@ -177,7 +177,7 @@ CASES: list[
     (
         "hybrid_window_entered (low speed)",
         g.hybrid_window_entered,
-        HYBRID,
+        HYBRID_SLOW,
         "vehicle_speed_mps",
         C.hybrid_min_mps,
         True,
@@ -185,7 +185,7 @@ CASES: list[
     (
         "hybrid_window_entered (high speed)",
         g.hybrid_window_entered,
-        HYBRID,
+        HYBRID_FAST,
         "vehicle_speed_mps",
         C.hybrid_max_mps,
         False,
@@ -221,7 +221,11 @@ def test_guard_edge(
 
 @pytest.mark.parametrize(
     ("guard", "ticks"),
-    [(g.dwell_elapsed, C.mode_dwell_ticks), (g.tier_dwell_elapsed, C.tier_dwell_ticks)],
+    [
+        (g.dwell_elapsed, C.mode_dwell_ticks),
+        (g.tier_dwell_elapsed, C.tier_dwell_ticks),
+        (g.hybrid_dwell_elapsed, C.hybrid_dwell_ticks),
+    ],
 )
 def test_dwell_to_the_tick(
     guard: Callable[[SensorFrame, CompiledCalibration, Timers], bool], ticks: int
@@ -239,6 +243,8 @@ def test_hybrid_window_entry_needs_each_of_its_conditions() -> None:
     assert not g.hybrid_window_entered(replace(HYBRID, engine_running=False), C, t)
     assert not g.hybrid_window_entered(replace(HYBRID, gear=0), C, t)
     assert not g.hybrid_window_entered(replace(HYBRID, accel_pedal=0.0), C, t)
+    assert not g.hybrid_window_entered(replace(HYBRID, c0_locked=False), C, t)
+    assert not g.hybrid_window_entered(replace(HYBRID, c1_locked=False), C, t)
     t.hydraulics_inhibited = True
     assert not g.hybrid_window_entered(HYBRID, C, t)
     conv = CompiledCalibration.from_calibration(load_calibration("conventional"))

@@ -58,7 +58,7 @@ def test_a_key_cycle_and_a_run_merge_to_the_known_answer(
     text = capsys.readouterr().out
     report = json.loads(out_json.read_text(encoding="utf-8"))
     tr = report["transitions"]
-    assert tr["declared"] == len(declared_edges()) == 96
+    assert tr["declared"] == len(declared_edges()) == 97
     assert tr["exercised"] == 3
     counts = {
         (r["trigger"], r["source"], r["dest"]): r["count"] for r in tr["counts"] if r["count"]
@@ -69,7 +69,7 @@ def test_a_key_cycle_and_a_run_merge_to_the_known_answer(
         ("engine_launch", "STANDSTILL", "ENGINE_DRIVE"): 3,
     }
     never = {(r["trigger"], r["source"]) for r in tr["never_exercised"]}
-    assert len(never) == 96 - 3
+    assert len(never) == 97 - 3
     assert ("key_switched_off", "ENGINE_DRIVE") in never
     assert "  key_switched_off: ENGINE_DRIVE -> OFF" in text
     # time per mode: 10 ticks standstill, 5 off (0.01 s each), plus the run's
