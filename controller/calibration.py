@@ -480,6 +480,15 @@ class Hydraulics(_Section):
         "start only twice as far inside them",
         default=0.0,
     )
+    hybrid_min_gear: int = F(
+        1,
+        10,
+        "1",
+        "Hybrid drive may start only in this gear or above: in 1st the P/M (ring) reaches the "
+        "shift gate's speed limit at 13 km/h, so that a launch leaves hybrid drive within a "
+        "second of entering it, by a resynchronisation of C1 under full demand",
+        default=1,
+    )
     hybrid_min_dwell_s: float = F(
         0,
         30,

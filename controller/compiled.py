@@ -157,6 +157,7 @@ def _strategy_fields(a: Accumulator, h: Hydraulics, dt: float) -> dict[str, Any]
         hybrid_speed_hyst_mps=h.hybrid_speed_hysteresis_kmh * KMH,
         hybrid_shift_margin_mps=h.hybrid_shift_margin_kmh * KMH,
         hybrid_dwell_ticks=_ticks(h.hybrid_min_dwell_s, dt),
+        hybrid_min_gear=h.hybrid_min_gear,
     )
 
 
@@ -365,6 +366,7 @@ class CompiledCalibration:
     hybrid_speed_hyst_mps: float
     hybrid_shift_margin_mps: float
     hybrid_dwell_ticks: int
+    hybrid_min_gear: int
     # pedals
     accel_on: float
     accel_off: float

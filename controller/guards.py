@@ -570,20 +570,20 @@ def _hybrid_engine_nm(f: SensorFrame, c: CompiledCalibration) -> float:
     return carrier_nm / (1.0 + c.beta)
 
 
-def _hybrid_pm_radps(f: SensorFrame, c: CompiledCalibration) -> float:
-    """The P/M (ring) speed the shift gate judges hybrid drive by: the gearbox input speed times
-    (1 + beta) / beta (the engine at rest; with it running the ring turns slower)."""
-    return c.gearbox_input_radps(f.vehicle_speed_mps, f.gear) * (1.0 + c.beta) / c.beta
+def _hybrid_pm_radps(f: SensorFrame, c: CompiledCalibration, v: float) -> float:
+    """The P/M (ring) speed the shift gate judges hybrid drive by at vehicle speed v (m/s) in
+    the gear engaged: the gearbox input speed times (1 + beta) / beta (the engine at rest; with
+    it running the ring turns slower)."""
+    return c.gearbox_input_radps(v, f.gear) * (1.0 + c.beta) / c.beta
 
 
-def _hybrid_shift_room_mps(f: SensorFrame, c: CompiledCalibration) -> float:
-    """How far the vehicle speed is inside the shift schedule's lines of the gear engaged at
-    this pedal (m/s; the smaller of the distances to the upshift and the downshift speed; a
+def _hybrid_shift_room_mps(f: SensorFrame, c: CompiledCalibration, v: float) -> float:
+    """How far vehicle speed v (m/s) is inside the shift schedule's lines of the gear engaged
+    at this pedal (m/s; the smaller of the distances to the upshift and the downshift speed; a
     large number where the gear has no such line)."""
     g = f.gear
     p = f.accel_pedal
     p = 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)
-    v = f.vehicle_speed_mps
     room = 1.0e9
     if 1 <= g < c.n_gears:
         lo, hi = c.up_mps[g - 1]
@@ -603,14 +603,14 @@ def hybrid_window_entered(f: SensorFrame, c: CompiledCalibration, t: Timers) -> 
     hybrid_shift_margin_kmh inside the gear's shift lines, the engine's share of the demand in
     [hybrid_min_engine_torque_nm, hybrid_max_engine_torque_nm], the P/M's share within 0.9 of
     its torque at the pressure and its speed within 0.9 of the shift gate's limit (which
-    forces an upshift there)."""
+    forces an upshift there), in hybrid_min_gear or above."""
     if not (
         c.hybrid
         and not t.hydraulics_inhibited
         and f.engine_running
         and f.c0_locked
         and f.c1_locked
-        and f.gear != 0
+        and f.gear >= c.hybrid_min_gear
         and f.accel_pedal >= c.accel_on
     ):
         return False
@@ -618,9 +618,10 @@ def hybrid_window_entered(f: SensorFrame, c: CompiledCalibration, t: Timers) -> 
         return False
     if not c.hybrid_min_mps <= f.vehicle_speed_mps <= c.hybrid_max_mps:
         return False
-    if _hybrid_shift_room_mps(f, c) < 2.0 * c.hybrid_shift_margin_mps:
+    v = f.vehicle_speed_mps
+    if _hybrid_shift_room_mps(f, c, v) < 2.0 * c.hybrid_shift_margin_mps:
         return False
-    if _hybrid_pm_radps(f, c) > 0.9 * c.pm_speed_margin * c.pm_max_speed_radps:
+    if _hybrid_pm_radps(f, c, v) > 0.9 * c.pm_speed_margin * c.pm_max_speed_radps:
         return False
     te = _hybrid_engine_nm(f, c)
     return (
@@ -645,9 +646,9 @@ def hybrid_outside_window(f: SensorFrame, c: CompiledCalibration) -> bool:
     hyst = c.hybrid_speed_hyst_mps
     if not c.hybrid_min_mps - hyst <= v <= c.hybrid_max_mps + hyst:
         return True
-    if _hybrid_shift_room_mps(f, c) < c.hybrid_shift_margin_mps:
+    if _hybrid_shift_room_mps(f, c, v) < c.hybrid_shift_margin_mps:
         return True
-    if _hybrid_pm_radps(f, c) > 0.95 * c.pm_speed_margin * c.pm_max_speed_radps:
+    if _hybrid_pm_radps(f, c, v) > 0.95 * c.pm_speed_margin * c.pm_max_speed_radps:
         return True
     te = _hybrid_engine_nm(f, c)
     band = c.hybrid_torque_hyst_nm

@@ -51,14 +51,15 @@ COUNT_BAND_MIN = 3
 # 55/40/39, 34; ocbc 39.07 %, 100/51/67, 55. i16b and i16d merged: manhattan 52.48 %, 51/15/37,
 # 32; ocbc 38.18 %, 88/33/56, 49. All three merged (measured on main).
 # OCBC re-centred for issue 13's hybrid-drive window (branch i19d: 185 / 170 bar, 8-30 km/h,
-# the engine's share 150-450 N m): hybrid drive is entered 18 times on OCBC (20.8 s), each
-# entry engaging C2 and each exit locking C1 again, and it draws the store down before braking
-# (regen recovery 38.10 -> 40.49 %); with hybrid_enabled = false the same build gives
-# 38.10 %, 89/33/59, 50. CBD and Manhattan unchanged (Manhattan 1 s of hybrid drive, C2 36 -> 37).
+# 2nd gear and above, the engine's share 150-450 N m): hybrid drive is entered 14 times on
+# OCBC (16.4 s), each entry engaging C2 and each exit locking C1 again, and it draws the store
+# down before braking (regen recovery 38.10 -> 39.11 %); with hybrid_enabled = false the same
+# build gives 38.10 %, 89/33/59, 50. CBD and Manhattan unchanged (Manhattan 1 s of hybrid
+# drive, C2 36 -> 37).
 CENTRES = {
     "cbd": (45.76, {"c0": 15, "c1": 3, "c2": 17}, 14),
     "manhattan": (52.07, {"c0": 51, "c1": 13, "c2": 35}, 28),
-    "ocbc": (40.49, {"c0": 89, "c1": 50, "c2": 74}, 49),
+    "ocbc": (39.11, {"c0": 87, "c1": 43, "c2": 68}, 49),
 }
 
 

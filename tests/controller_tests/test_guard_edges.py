@@ -35,8 +35,9 @@ HYBRID = replace(
     c0_locked=True,
     c1_locked=True,
 )
-# at the window's speed limits: 1st at 60 % pedal near the lowest speed, 3rd at half pedal near
-# the highest (the engine's share and the P/M's speed inside their limits there)
+# at the window's speed limits: 1st at 60 % pedal near the lowest speed (with hybrid drive
+# allowed in 1st: test_hybrid_window_low_speed_edge), 3rd at half pedal near the highest (the
+# engine's share and the P/M's speed inside their limits there)
 HYBRID_SLOW = replace(HYBRID, gear=1, accel_pedal=0.6, vehicle_speed_mps=C.hybrid_min_mps)
 HYBRID_FAST = replace(HYBRID, gear=3, vehicle_speed_mps=C.hybrid_max_mps)
 
@@ -175,14 +176,6 @@ CASES: list[
         True,
     ),
     (
-        "hybrid_window_entered (low speed)",
-        g.hybrid_window_entered,
-        HYBRID_SLOW,
-        "vehicle_speed_mps",
-        C.hybrid_min_mps,
-        True,
-    ),
-    (
         "hybrid_window_entered (high speed)",
         g.hybrid_window_entered,
         HYBRID_FAST,
@@ -235,6 +228,21 @@ def test_dwell_to_the_tick(
     assert not guard(FRAME, C, t)
     t.ticks_in_mode = ticks
     assert guard(FRAME, C, t)
+
+
+def test_hybrid_window_low_speed_edge() -> None:
+    """v >= hybrid_min_speed_kmh, to the float step (in 1st, with hybrid_min_gear 1; the
+    baseline's hybrid_min_gear 2 keeps 1st out)."""
+    c1 = replace(C, hybrid_min_gear=1)
+    t = Timers()
+    edge = C.hybrid_min_mps
+    got = tuple(
+        g.hybrid_window_entered(replace(HYBRID_SLOW, vehicle_speed_mps=v), c1, t)
+        for v in (math.nextafter(edge, -math.inf), edge, math.nextafter(edge, math.inf))
+    )
+    assert got == (False, True, True)
+    assert C.hybrid_min_gear == 2
+    assert not g.hybrid_window_entered(HYBRID_SLOW, C, t)
 
 
 def test_hybrid_window_entry_needs_each_of_its_conditions() -> None:
