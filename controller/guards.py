@@ -355,7 +355,7 @@ def hydraulic_drive_should_end(f: SensorFrame, c: CompiledCalibration, t: Timers
 def engine_outpowers_pm(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """A launch (the gearbox input below the engine's launch speed) in which the engine would
     give more through a slipping C0 at the launch speed than the P/M at this pressure, by
-    hydraulic_drive_handover_margin (1.1), and the driver asks at least that: all the engine
+    hydraulic_drive_handover_margin (1.0), and the driver asks at least that: all the engine
     has. The carrier must turn fast enough to fire the engine coupled (a dynamic start keeps
     the P/M driving while it fires). Judged on the P/M's shortfall alone, a 10 % pedal peak in
     2nd on a downhill started the engine for 0.3 s (trip-12-0260). Without the rule hydraulic

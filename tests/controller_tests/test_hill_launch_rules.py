@@ -203,10 +203,18 @@ def test_engine_outpowers_pm_edges() -> None:
     a = _pedal_for(ROLLING, _engine(ROLLING))
     assert not g.engine_outpowers_pm(replace(ROLLING, accel_pedal=a - 1e-6), C, T)
     assert g.engine_outpowers_pm(replace(ROLLING, accel_pedal=a + 1e-6), C, T)
-    # the engine must give the margin more than the P/M: not at 240 bar
-    p240 = replace(ROLLING, accumulator_pressure_pa=240.0 * BAR)
-    assert _pm(p240) < _engine(p240) <= C.hd_handover_margin * _pm(p240)
-    assert not g.engine_outpowers_pm(p240, C, T)
+    # the engine must give the margin more than the P/M: the handover pressure, where the
+    # engine's C0 launch equals the margin times the P/M's net torque, is the edge
+    lo, hi = ROLLING.accumulator_pressure_pa, C.p_max_pa
+    assert _engine(replace(ROLLING, accumulator_pressure_pa=hi)) < C.hd_handover_margin * _pm(
+        replace(ROLLING, accumulator_pressure_pa=hi)
+    )
+    while hi - lo > 1.0:
+        mid = 0.5 * (lo + hi)
+        at = replace(ROLLING, accumulator_pressure_pa=mid)
+        lo, hi = (mid, hi) if _engine(at) > C.hd_handover_margin * _pm(at) else (lo, mid)
+    assert g.engine_outpowers_pm(replace(ROLLING, accumulator_pressure_pa=lo), C, T)
+    assert not g.engine_outpowers_pm(replace(ROLLING, accumulator_pressure_pa=hi), C, T)
     # carrier below firing speed: nothing to fire (hydraulic_drive_ends_at_crawl's business)
     slow = 0.9 * C.firing_radps
     assert not g.engine_outpowers_pm(replace(ROLLING, carrier_speed_radps=slow), C, T)
