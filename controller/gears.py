@@ -6,7 +6,11 @@ downshifts, earlier (``regen_down``), to raise the P/M speed and so its braking 
 wheels, but never into a gear that would over-speed the P/M. In every mode using the P/M an
 upshift is forced when the P/M would exceed ``pm_speed_margin`` x its maximum speed.
 A shift is held for at least ``min_time_between_shifts_s``; during a shift (gear reported 0)
-the request holds.
+the request holds, except that a driving downshift still in neutral goes on down to the gear
+the schedule wants now (the gearbox engages the gear requested at the end of its neutral time):
+braking ends in 3rd at 9 km/h with the pedal just touched, the schedule wants 2nd, the driver
+floors the pedal in the 0.4 s of neutral, and the second downshift 2 -> 1 a second later cost
+hop launches on hills a second torque interruption (campaign trips 0030, 0033, 0295, 0422).
 
 Driving, the selector also upshifts when the gearbox input turns faster than
 :data:`REV_LIMIT_FRACTION` of the engine's maximum speed, and never downshifts into such a gear,
@@ -31,16 +35,18 @@ REV_LIMIT_FRACTION: Final = 0.9
 class GearSelector:
     """Requested gear from speed, pedal and the mode's P/M speed factor. Tick-counted state."""
 
-    __slots__ = ("_cal", "_since_shift", "requested")
+    __slots__ = ("_cal", "_downshifting", "_since_shift", "requested")
 
     def __init__(self, cal: CompiledCalibration) -> None:
         self._cal = cal
         self.requested = 1
         self._since_shift = 1 << 30
+        self._downshifting = False
 
     def reset(self) -> None:
         self.requested = 1
         self._since_shift = 1 << 30
+        self._downshifting = False
 
     def step(
         self,
@@ -57,13 +63,24 @@ class GearSelector:
         c = self._cal
         self._since_shift += 1
         g = self.requested
-        if engaged_gear != g or self._since_shift < c.shift_gap_ticks:
-            # shift in progress (gear 0 or not yet the requested one), or too soon after one
-            return g
-        n = c.n_gears
-        new = g
         wheel_radps = speed_mps / c.wheel_radius_m
         pm_limit = c.pm_speed_margin * c.pm_max_speed_radps
+        if engaged_gear != g or self._since_shift < c.shift_gap_ticks:
+            # shift in progress (gear 0 or not yet the requested one), or too soon after one;
+            # but a driving downshift still in neutral goes on down to the gear the schedule
+            # wants now (the target is engaged only at the end of the neutral time)
+            if engaged_gear == 0 and self._downshifting and not regen and speed_mps >= c.stop_mps:
+                lower = self._lowest_wanted(g, speed_mps, accel_pedal, wheel_radps)
+                if lower < g and (
+                    ring_factor <= 0.0
+                    or wheel_radps * c.overall_ratio(lower) * ring_factor <= pm_limit
+                ):
+                    self.requested = lower
+            elif engaged_gear == g:
+                self._downshifting = False
+            return self.requested
+        n = c.n_gears
+        new = g
         if speed_mps < c.stop_mps:
             new = 1
         elif regen:
@@ -83,14 +100,8 @@ class GearSelector:
             # P/M modes the P/M unloaded first). Braking ends in a high gear (regeneration
             # hardly downshifts), and one gear at a time a hop's dip at 5 km/h took 3 -> 2 ->
             # 1 with two interruptions in 1.5 s (campaign trip-12-0019)
-            while 1 < new <= g:
-                lo, hi = c.down_mps[new - 2]
-                if not (
-                    speed_mps < lo + (hi - lo) * p
-                    and wheel_radps * c.overall_ratio(new - 1) <= rev_limit
-                ):
-                    break
-                new -= 1
+            if new == g:
+                new = self._lowest_wanted(g, speed_mps, accel_pedal, wheel_radps)
         if (
             new == g
             and g < n
@@ -107,4 +118,24 @@ class GearSelector:
         if new != g:
             self.requested = new
             self._since_shift = 0
+            self._downshifting = new < g and not regen
         return self.requested
+
+    def _lowest_wanted(
+        self, g: int, speed_mps: float, accel_pedal: float, wheel_radps: float
+    ) -> int:
+        """The lowest gear at or below g whose downshift lines this speed and pedal are under
+        (never into a gear turning the gearbox input above the rev limit)."""
+        c = self._cal
+        p = 0.0 if accel_pedal < 0.0 else (1.0 if accel_pedal > 1.0 else accel_pedal)
+        rev_limit = REV_LIMIT_FRACTION * c.engine_max_radps
+        new = g
+        while new > 1:
+            lo, hi = c.down_mps[new - 2]
+            if not (
+                speed_mps < lo + (hi - lo) * p
+                and wheel_radps * c.overall_ratio(new - 1) <= rev_limit
+            ):
+                break
+            new -= 1
+        return new

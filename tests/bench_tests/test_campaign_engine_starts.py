@@ -63,14 +63,10 @@ def test_trip_0172_hops_with_dips_start_the_engine_once_per_dip() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 12 open: the crawl bridge (i18a) leaves 0172 1.05 % short of the conventional "
-    "bus (0.83 % before it; bound 1 %): once the engine fires the P/M's share drops to 0 while C0 "
-    "slips at 0.1-0.18 of its capacity, and the 2 -> 1 downshift comes 0.3 s later; the bridge "
-    "gained six other trips (docs/campaign.md, the crawl handover)",
-)
 def test_trip_0172_distance_within_its_bound() -> None:
+    """1.05 % short with the crawl bridge (i18a): at 50.2 s hydraulic drive downshifted 3 -> 2
+    at 9 km/h with the pedal rising, the bridge drove 0.8 s in 2nd and engine drive shifted 2 ->
+    1 (0.4 s in neutral); the selector now goes on to 1st while still in neutral (i19c)."""
     verdict, _ = _campaign_trip(172)
     assert "distance_dev_pct" not in verdict.failed, verdict.values["distance_dev_pct"]
 
