@@ -20,6 +20,9 @@ class Timers:
     | name | unit | meaning |
     |---|---|---|
     | ticks_in_mode | tick | ticks since the current mode was entered (0 on the entry tick) |
+    | ticks_at_rest | tick | ticks since a standstill mode (STANDSTILL, or its P/M restart) |
+    | | | was entered from another mode (0 on the entry tick): a restart at rest and its |
+    | | | hand-over back to STANDSTILL do not restart it |
     | active_faults | bitmask | :class:`~controller.modes.Fault` bits whose reaction is in force |
     | | | (confirmed and not yet healed, or latched): limp home |
     | hydraulics_inhibited | bool | a sequencing fault degraded the bus to engine only for a while |
@@ -31,12 +34,14 @@ class Timers:
         "active_faults",
         "engine_run_ticks",
         "hydraulics_inhibited",
+        "ticks_at_rest",
         "ticks_in_mode",
         "vehicle_accel_mps2",
     )
 
     def __init__(self) -> None:
         self.ticks_in_mode = 0
+        self.ticks_at_rest = 0
         self.engine_run_ticks = 0
         self.vehicle_accel_mps2 = 0.0
         self.active_faults = 0
@@ -86,6 +91,20 @@ def _hydraulics(c: CompiledCalibration, t: Timers) -> bool:
 def dwell_elapsed(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """The minimum dwell time of a driving mode has passed."""
     return t.ticks_in_mode >= c.mode_dwell_ticks
+
+
+def launch_dwell_elapsed(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """A standstill may launch: its dwell has passed, or the bus has stood in the standstill
+    modes for the dwell, a restart at rest included (``ticks_at_rest``), and C2, which the
+    P/M crank held and the idling standstill releases, is at the release pressure (the
+    sequencer's own test; the engine launch applies C0 at once: release before engage).
+    The crank, itself a standstill of 0.4-0.8 s, hands back to STANDSTILL on the tick the
+    engine runs; with the dwell counted again from that hand-over the bus stood a further
+    0.3 s with the pedal pressed and the engine at idle, behind the conventional bus's
+    idling C0 launch (campaign trips 0093, 0222, 0063, 0413)."""
+    if t.ticks_in_mode >= c.mode_dwell_ticks:
+        return True
+    return t.ticks_at_rest >= c.mode_dwell_ticks and f.c2_pressure_pa <= c.release_pa
 
 
 def tier_dwell_elapsed(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:

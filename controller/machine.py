@@ -86,7 +86,7 @@ TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "engine_launch",
         "source": M.STANDSTILL,
         "dest": M.ENGINE_DRIVE,
-        "conditions": [g.dwell_elapsed, g.accel_pressed, g.engine_up_to_idle],
+        "conditions": [g.launch_dwell_elapsed, g.accel_pressed, g.engine_up_to_idle],
     },
     {
         "trigger": "restart_done",

@@ -72,6 +72,7 @@ _S_LAUNCH: Final = SubState.LAUNCH
 _T_NONE: Final = BrakingTier.NONE
 _REGEN_TIERS: Final = frozenset(REGEN_TIERS)  # the mode table's groups, as sets
 _BRAKING: Final = frozenset(BRAKING)
+_AT_REST: Final = frozenset({Mode.STANDSTILL, Mode.STANDSTILL_HYDRAULIC_START})
 _TIER: Final = {
     Mode.BRAKING_LOW: BrakingTier.LOW,
     Mode.BRAKING_MIDDLE: BrakingTier.MIDDLE,
@@ -157,6 +158,8 @@ class SupervisoryController:
         dest = Mode(self._model.state)
         t = self.timers
         t.ticks_in_mode = 0
+        # the time at rest goes on through a restart at rest and its hand-over
+        t.ticks_at_rest = t.ticks_at_rest + 1 if source in _AT_REST and dest in _AT_REST else 0
         self._seq.on_mode_change()
         self._policy.on_mode_change()
         self._starter.on_mode_change()
@@ -199,6 +202,7 @@ class SupervisoryController:
                 break
         else:
             timers.ticks_in_mode += 1
+            timers.ticks_at_rest += 1
         d = self._derived
         d.update(f, c)
         o = self._out
