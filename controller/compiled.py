@@ -152,6 +152,12 @@ def _strategy_fields(a: Accumulator, h: Hydraulics, dt: float) -> dict[str, Any]
         hybrid_min_mps=h.hybrid_min_speed_kmh * KMH,
         hybrid_max_mps=h.hybrid_max_speed_kmh * KMH,
         hybrid_max_engine_nm=h.hybrid_max_engine_torque_nm,
+        hybrid_min_engine_nm=h.hybrid_min_engine_torque_nm,
+        hybrid_torque_hyst_nm=h.hybrid_torque_hysteresis_nm,
+        hybrid_speed_hyst_mps=h.hybrid_speed_hysteresis_kmh * KMH,
+        hybrid_shift_margin_mps=h.hybrid_shift_margin_kmh * KMH,
+        hybrid_dwell_ticks=_ticks(h.hybrid_min_dwell_s, dt),
+        hybrid_min_gear=h.hybrid_min_gear,
         assist=h.enabled and h.full_load_assist,
         p_assist_enter_pa=h.assist_enter_pressure_bar * BAR,
         p_assist_min_pa=h.assist_min_pressure_bar * BAR,
@@ -360,6 +366,12 @@ class CompiledCalibration:
     hybrid_min_mps: float
     hybrid_max_mps: float
     hybrid_max_engine_nm: float
+    hybrid_min_engine_nm: float
+    hybrid_torque_hyst_nm: float
+    hybrid_speed_hyst_mps: float
+    hybrid_shift_margin_mps: float
+    hybrid_dwell_ticks: int
+    hybrid_min_gear: int
     assist: bool
     p_assist_enter_pa: float
     p_assist_min_pa: float

@@ -64,9 +64,9 @@ def test_trip_0172_hops_with_dips_start_the_engine_once_per_dip() -> None:
 
 @pytest.mark.slow
 def test_trip_0172_distance_within_its_bound() -> None:
-    """1.05 % short with the crawl bridge (i18a; 0.83 % before it, bound 1 %), a strict xfail
-    until the full-load assist (i19b, controller/assist.py): the P/M fills in what the engine
-    lacks in the hops' full-pedal accelerations, 0.79 %."""
+    """1.05 % short with the crawl bridge (i18a): at 50.2 s hydraulic drive downshifted 3 -> 2
+    at 9 km/h with the pedal rising, the bridge drove 0.8 s in 2nd and engine drive shifted 2 ->
+    1 (0.4 s in neutral); the selector now goes on to 1st while still in neutral (i19c)."""
     verdict, _ = _campaign_trip(172)
     assert "distance_dev_pct" not in verdict.failed, verdict.values["distance_dev_pct"]
 
