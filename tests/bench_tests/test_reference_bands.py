@@ -56,10 +56,15 @@ COUNT_BAND_MIN = 3
 # down before braking (regen recovery 38.10 -> 39.11 %); with hybrid_enabled = false the same
 # build gives 38.10 %, 89/33/59, 50. CBD and Manhattan unchanged (Manhattan 1 s of hybrid
 # drive, C2 36 -> 37).
+# Re-centred with i19b's full-load assist merged (controller/assist.py: in engine drive at full
+# load from 185 bar the P/M adds the engine's shortfall through C2; one synchronised C2
+# engagement per full-pedal acceleration above hybrid drive's window): OCBC 39.11 % 87/43/68 49
+# -> 41.12 % 86/38/83 49; Manhattan 52.07 % 51/13/35 -> 52.78 % 51/13/37; CBD unchanged.
+# Measured with `hhb simulate --cycle ../shared/cycles/X.csv` on the merge.
 CENTRES = {
     "cbd": (45.76, {"c0": 15, "c1": 3, "c2": 17}, 14),
-    "manhattan": (52.07, {"c0": 51, "c1": 13, "c2": 35}, 28),
-    "ocbc": (39.11, {"c0": 87, "c1": 43, "c2": 68}, 49),
+    "manhattan": (52.78, {"c0": 51, "c1": 13, "c2": 37}, 28),
+    "ocbc": (41.12, {"c0": 86, "c1": 38, "c2": 83}, 49),
 }
 
 
