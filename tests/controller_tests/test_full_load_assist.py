@@ -224,6 +224,16 @@ def test_ends_at_once_when_the_hold_rule_fails() -> None:
     assert not a.step(slipping, CAL, _d(slipping), False)
 
 
+# the supervisor's frame: 36 km/h in 3rd, above hybrid drive's speed window (hybrid_enter
+# would take engine drive there first); the shortfall at full pedal about 190 N m
+V_SUP = 36.0 * KMH
+W_SUP = V_SUP / CAL.wheel_radius_m * CAL.overall_ratio(3)
+SUP = dataclasses.replace(
+    FULL, vehicle_speed_mps=V_SUP, engine_speed_radps=W_SUP, carrier_speed_radps=W_SUP,
+    ring_speed_radps=W_SUP,
+)  # fmt: skip
+
+
 def _engine_drive(n: int, f: SensorFrame) -> list[tuple[float, float, float]]:
     """n ticks of the supervisor in engine drive on frame f: (C2 command, P/M displacement,
     throttle) per tick."""
@@ -239,13 +249,14 @@ def _engine_drive(n: int, f: SensorFrame) -> list[tuple[float, float, float]]:
 
 
 def test_the_supervisor_synchronises_and_locks_c2_and_gives_the_shortfall() -> None:
+    assert assist_carrier_nm(SUP, CAL, _d(SUP)) > 2.0 * CAL.assist_min_nm
     # the P/M at rest: C2 is synchronised first (the P/M spun up to the ring), never applied
     # across the slip
-    ticks = _engine_drive(3, FULL)
+    ticks = _engine_drive(3, SUP)
     assert all(c2 == 0.0 for c2, _, _ in ticks)
     assert all(0.0 < x <= CAL.sync_x_max for _, x, _ in ticks)
     # in sync: C2 applied; locked: the P/M's displacement for the shortfall plus its friction
-    synced = dataclasses.replace(FULL, pm_speed_radps=W, c2_pressure_pa=20e5)
+    synced = dataclasses.replace(SUP, pm_speed_radps=W_SUP, c2_pressure_pa=20e5)
     assert _engine_drive(1, synced)[0][0] == 1.0
     locked = dataclasses.replace(synced, c2_locked=True)
     c2, x, throttle = _engine_drive(1, locked)[0]
@@ -256,5 +267,5 @@ def test_the_supervisor_synchronises_and_locks_c2_and_gives_the_shortfall() -> N
 
 
 def test_the_supervisor_keeps_c2_open_below_the_engines_full_load() -> None:
-    part = dataclasses.replace(FULL, accel_pedal=0.5)
+    part = dataclasses.replace(SUP, accel_pedal=0.5)
     assert all(c2 == 0.0 and x == 0.0 for c2, x, _ in _engine_drive(5, part))
