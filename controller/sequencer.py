@@ -144,7 +144,7 @@ class ClutchSequencer:
         """The release step: whether a clutch to release (OFF) still has pressure above
         ``release_pa`` (Pa) or was commanded last tick, until ``release_timeout_ticks``. A HOLD
         clutch that is locked, or applied and within the slip tolerance (rad/s), keeps its
-        command in ``cmd``. Sets ``phase`` to RELEASING while releasing, else ACTIVE."""
+        command in ``cmd``; one not kept is released as an OFF one is. Sets ``phase`` to RELEASING while releasing, else ACTIVE."""
         pressure = (f.c0_pressure_pa, f.c1_pressure_pa, f.c2_pressure_pa)
         tol = c.slip_tol_radps
         prev = self.prev
@@ -157,8 +157,14 @@ class ClutchSequencer:
                 # report "locked" (no slip) at low pressure, which is no reason to wait
                 if pressure[i] > c.release_pa or prev[i] > 0.0:
                     releasing = True
-            elif want is _HOLD and (locked[i] or (prev[i] > 0.0 and abs(slip[i]) <= tol)):
-                cmd[i] = 1.0
+            elif want is _HOLD:
+                if locked[i] or (prev[i] > 0.0 and abs(slip[i]) <= tol):
+                    cmd[i] = 1.0
+                elif pressure[i] > c.release_pa or prev[i] > 0.0:
+                    # a HOLD clutch not kept is being let go: released like an OFF one
+                    # (engine drive's crawl bridge asks C2 HOLD the tick after C2 was let
+                    # go; counted as released, C0 was newly applied 2 ticks into the release)
+                    releasing = True
         if releasing:
             self.release_ticks += 1
             if self.release_ticks < c.release_timeout_ticks:

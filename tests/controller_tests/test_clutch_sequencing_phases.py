@@ -261,6 +261,29 @@ def test_hold_keeps_a_locked_or_applied_clutch_in_tolerance_never_engages() -> N
             assert s.tick(t, **{SLIP_FIELD[i]: beyond}).cmd[i] == 0.0, (i, sign)
 
 
+def test_a_hold_clutch_not_kept_is_released_as_an_off_one() -> None:
+    """HOLD lets go of a clutch it does not keep; while its pressure is still up that is a
+    release like OFF's: nothing else is newly applied. Engine drive's crawl bridge asked C2
+    HOLD the tick after C2 was let go, and the release was not counted: C0 was newly applied 2
+    ticks into it (test_controller_stateful)."""
+    for i in range(3):
+        for k in range(3):
+            if k == i:
+                continue
+            t = [OFF, OFF, OFF]
+            t[i] = HOLD
+            t[k] = ON
+            targets = (t[0], t[1], t[2])
+            # let go last tick (not locked, not applied), pressure still up: releasing
+            s = _Seq()
+            seq = s.tick(targets, **{PRESSURE[i]: 2.0e6})
+            assert seq.releasing and seq.phase is S.RELEASING, (i, k)
+            assert seq.cmd[i] == 0.0 and seq.cmd[k] == 0.0, (i, k)  # k in sync, held back
+            # pressure down: released, k engages
+            seq = s.tick(targets)
+            assert not seq.releasing and seq.cmd[i] == 0.0 and seq.cmd[k] == 1.0, (i, k)
+
+
 def test_interlock_holds_back_an_engagement_in_a_releasing_tick_for_every_pair() -> None:
     for j in range(3):  # released this tick
         for k in range(3):  # newly engaged this tick
