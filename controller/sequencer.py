@@ -144,7 +144,8 @@ class ClutchSequencer:
         """The release step: whether a clutch to release (OFF) still has pressure above
         ``release_pa`` (Pa) or was commanded last tick, until ``release_timeout_ticks``. A HOLD
         clutch that is locked, or applied and within the slip tolerance (rad/s), keeps its
-        command in ``cmd``; one not kept is released as an OFF one is. Sets ``phase`` to RELEASING while releasing, else ACTIVE."""
+        command in ``cmd``; one not kept is released as an OFF one is. Sets ``phase`` to
+        RELEASING while releasing, else ACTIVE."""
         pressure = (f.c0_pressure_pa, f.c1_pressure_pa, f.c2_pressure_pa)
         tol = c.slip_tol_radps
         prev = self.prev
