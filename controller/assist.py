@@ -14,7 +14,7 @@ conventional bus, and the hill micro-trips 0418, 0234, 0198.
 
 | rule | guard | edge |
 |---|---|---|
-| begin | :func:`full_load_assist_wanted` | engine running, C0 and C1 locked, in gear with the gearbox input at or above the launch speed, moving, accelerator pressed and no brake, p >= ``assist_enter_pressure_bar``, shortfall >= ``assist_min_torque_nm`` |
+| begin | :func:`full_load_assist_wanted` | engine running, C0 and C1 locked, in gear where C0 launch control keeps C0 locked (:func:`~controller.launch.engine_carries_coupled`: not lug-limited, above its stall speed; below it engine drive's crawl bridge holds C2 and hands it over here), moving, accelerator pressed and no brake, p >= ``assist_enter_pressure_bar``, shortfall >= ``assist_min_torque_nm`` |
 | torque | :func:`assist_carrier_nm` | the shortfall (demand less the engine's full-load torque less the accessories' belt torque), at most the P/M's net torque; all of it from ``assist_enter_pressure_bar`` up, linearly less down to none at ``assist_min_pressure_bar``, and from ``pm_speed_margin`` - 0.05 to ``pm_speed_margin`` x the P/M's maximum speed |
 | hold | :func:`full_load_assist_holds` | the begin rule without its pressure and shortfall edges, and the ring below ``pm_speed_margin`` x the P/M's maximum speed |
 | end | :class:`FullLoadAssist` | the hold rule fails, or less than ``assist_min_torque_nm`` asked for ``assist_release_s`` in gear (C2 let go nearly unloaded: the torque came down with the pedal, the pressure or the speed; held with nothing to give, the P/M's friction and the boost pump would load the engine) |
@@ -31,6 +31,7 @@ from typing import Final
 
 from controller.compiled import CompiledCalibration
 from controller.derived import Derived
+from controller.launch import engine_carries_coupled
 from controller.signals import SensorFrame
 
 # the assist's torque falls to zero over this fraction of the P/M's maximum speed below
@@ -40,10 +41,12 @@ SPEED_BAND: Final = 0.05
 
 def _assist_possible(f: SensorFrame, c: CompiledCalibration, d: Derived, inhibited: bool) -> bool:
     """What beginning and holding the assist share: the hydraulics usable, the engine running
-    and coupled (C0 and C1 locked), in gear with the gearbox input at or above the launch speed
-    (below it launch control may let C0 slip or go, and C0 newly applied while C2 is released
-    would break release-before-engage: the crawl bridge's business there), moving, the
-    accelerator pressed, no brake."""
+    and coupled (C0 and C1 locked), in gear where C0 launch control keeps C0 locked
+    (:func:`controller.launch.engine_carries_coupled`: where the locked engine is lug-limited
+    launch control slips C0, and C0 newly applied while C2 is released would break
+    release-before-engage: the crawl bridge holds C2 there and hands it over here; gated at
+    the launch speed instead, C2 was let go between the two and the drive fell, campaign
+    trip-12-0349), moving, the accelerator pressed, no brake."""
     return (
         c.assist
         and not inhibited
@@ -51,7 +54,7 @@ def _assist_possible(f: SensorFrame, c: CompiledCalibration, d: Derived, inhibit
         and f.c0_locked
         and f.c1_locked
         and d.ratio > 0.0
-        and d.w_gbin >= c.launch_radps
+        and engine_carries_coupled(f, c, d)
         and f.vehicle_speed_mps >= c.stop_mps
         and d.accel_on
         and not d.brake_on

@@ -127,14 +127,25 @@ def _pm_bridge_wanted(
     rolled back) and the accumulator is above p_min: the P/M keeps
     driving through a crawl handover: it spins the coupler and the engine up through C0 slip,
     the engine fires there and launches on (:func:`controller.launch.pm_bridge_launch`),
-    until C0 locks with the engine running."""
+    until C0 locks with the engine running and, in gear, not lug-limited: a locked engine lugged
+    below the launch speed by the demand (:meth:`CompiledCalibration.lug_limited`) is slipped at
+    once by :func:`controller.launch.c0_launch`, and with C2 let go the P/M no longer drove:
+    a handover from hydraulic drive at 5.3 km/h in 1st at full pedal, the engine at 560 rpm
+    with C0 locked, let C2 go and the wheel torque fell from 11.4 to 7 kN m (campaign
+    trip-12-0349, 2.34 % short of the conventional bus). The bridge holds C2 there, and hands
+    it to the full-load assist where the engine carries the demand coupled
+    (:func:`controller.launch.engine_carries_coupled`)."""
     return (
         c.hydraulics
         and not hydraulics_inhibited
         and d.accel_on
         and f.vehicle_speed_mps >= c.stop_mps
         and f.accumulator_pressure_pa > c.p_min_pa
-        and not (f.engine_running and f.c0_locked)
+        and not (
+            f.engine_running
+            and f.c0_locked
+            and not (d.ratio > 0.0 and c.lug_limited(d.w_gbin, d.carrier_demand_nm))
+        )
     )
 
 

@@ -19,6 +19,21 @@ from controller.output_guards import clamp
 from controller.signals import SensorFrame
 
 
+def engine_carries_coupled(f: SensorFrame, c: CompiledCalibration, d: Derived) -> bool:
+    """With C0 and C1 locked and the accelerator pressed, whether the engine carries the demand
+    alone, C0 kept locked by :func:`c0_launch`: running, not dragged towards its stall speed,
+    where it may run coupled and is not lug-limited (below the launch speed with more asked
+    than it gives locked, C0 slips and the engine is held at the launch speed)."""
+    w = d.w_gbin
+    return (
+        f.engine_running
+        and f.engine_speed_radps >= 1.05 * c.stall_radps
+        and w >= 1.02 * c.stall_radps
+        and c.engine_runs_coupled(w, d.carrier_demand_nm)
+        and not c.lug_limited(w, d.carrier_demand_nm)
+    )
+
+
 def c0_launch(
     c: CompiledCalibration,
     f: SensorFrame,

@@ -156,15 +156,31 @@ def test_begin_edges() -> None:
         f = dataclasses.replace(FULL, **change)  # type: ignore[arg-type]
         assert not full_load_assist_wanted(f, c, _d(f), False), change
     assert not full_load_assist_wanted(FULL, c, _d(FULL), True)  # hydraulics inhibited
-    # the gearbox input at the launch speed (below it launch control may let C0 slip or go)
-    v_launch = c.launch_radps / c.overall_ratio(3) * c.wheel_radius_m
-    for v, ok in ((v_launch * (1.0 + 1e-9), True), (v_launch * (1.0 - 1e-6), False)):
-        w = v / c.wheel_radius_m * c.overall_ratio(3)
-        f = dataclasses.replace(
-            FULL, vehicle_speed_mps=v, engine_speed_radps=w, carrier_speed_radps=w,
-            ring_speed_radps=w,
+
+    # the engine able to carry the demand with C0 locked (below it C0 launch control lets C0
+    # slip, the crawl bridge's business): in 3rd at full pedal, where the engine's full-load
+    # torque locked reaches the slip launch's ceiling, 0.85-0.9 x the launch speed
+    def at(w: float) -> SensorFrame:
+        return dataclasses.replace(
+            FULL, vehicle_speed_mps=w / c.overall_ratio(3) * c.wheel_radius_m,
+            engine_speed_radps=w, carrier_speed_radps=w, ring_speed_radps=w,
         )  # fmt: skip
-        assert full_load_assist_wanted(f, c, _d(f), False) is ok, v
+
+    lo, hi = c.stall_radps * 1.1, c.launch_radps
+    assert c.lug_limited(lo, _d(at(lo)).carrier_demand_nm)
+    assert not c.lug_limited(hi, _d(at(hi)).carrier_demand_nm)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if c.lug_limited(mid, _d(at(mid)).carrier_demand_nm):
+            lo = mid
+        else:
+            hi = mid
+    assert 0.8 * c.launch_radps < hi < 0.95 * c.launch_radps
+    up, down = at(hi * (1.0 + 1e-9)), at(lo * (1.0 - 1e-9))
+    assert full_load_assist_wanted(up, c, _d(up), False)
+    assert not full_load_assist_wanted(down, c, _d(down), False)
+    dragged = dataclasses.replace(up, engine_speed_radps=1.05 * c.stall_radps - 0.01)
+    assert not full_load_assist_wanted(dragged, c, _d(dragged), False)
 
 
 def test_hold_edges() -> None:
@@ -269,3 +285,39 @@ def test_the_supervisor_synchronises_and_locks_c2_and_gives_the_shortfall() -> N
 def test_the_supervisor_keeps_c2_open_below_the_engines_full_load() -> None:
     part = dataclasses.replace(SUP, accel_pedal=0.5)
     assert all(c2 == 0.0 and x == 0.0 for c2, x, _ in _engine_drive(5, part))
+
+
+def test_the_bridge_keeps_c2_while_the_locked_engine_is_lugged_and_hands_it_to_the_assist() -> None:
+    """A handover to engine drive at a crawl with the engine running and C0 locked (campaign
+    trip-12-0349: 560 rpm in 1st at full pedal): the crawl bridge holds C2 while, in gear, the
+    locked engine is lug-limited (C0 launch control slips it), and exactly where it is not the
+    full-load assist begins, so C2 passes from one to the other with no tick between; in
+    neutral the bridge does not take a running coupled engine."""
+    from controller.control_laws import _pm_bridge_wanted
+
+    c = CAL
+
+    def at(w: float, gear: int = 1) -> SensorFrame:
+        return dataclasses.replace(
+            FULL, gear=gear, vehicle_speed_mps=w / c.overall_ratio(gear) * c.wheel_radius_m,
+            engine_speed_radps=w, carrier_speed_radps=w, ring_speed_radps=w, c2_locked=True,
+        )  # fmt: skip
+
+    lo, hi = c.stall_radps * 1.1, c.launch_radps
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if c.lug_limited(mid, _d(at(mid)).carrier_demand_nm):
+            lo = mid
+        else:
+            hi = mid
+    assert hi < c.launch_radps
+    for w in (1.1 * c.stall_radps, lo * (1.0 - 1e-9)):
+        f = at(w)
+        assert _pm_bridge_wanted(f, c, _d(f), False), w
+        assert not full_load_assist_wanted(f, c, _d(f), False), w
+    for w in (hi * (1.0 + 1e-9), c.launch_radps):
+        f = at(w)
+        assert not _pm_bridge_wanted(f, c, _d(f), False), w
+        assert full_load_assist_wanted(f, c, _d(f), False), w
+    neutral = dataclasses.replace(at(lo), gear=0)
+    assert not _pm_bridge_wanted(neutral, c, _d(neutral), False)
