@@ -19,43 +19,19 @@ The campaign trips run through the campaign's own runner and judge; at f02a23e 0
 
 from __future__ import annotations
 
-from typing import Any
-
 import pytest
-
-from bench.campaign.generator import generate_trips
-from bench.campaign.properties import judge
-from bench.campaign.runner import run_trip
-from controller import load_calibration
-
-
-def _campaign_trip(index: int) -> Any:
-    from plant.params import load_vehicle_data
-
-    _, table = load_vehicle_data("zk6126hg")
-    spec = generate_trips(12, 1, start=index)[0]
-    if spec.skip_reason:
-        pytest.skip(spec.skip_reason)
-    figures, _ = run_trip(
-        spec,
-        load_calibration("baseline"),
-        load_calibration("conventional"),
-        table,
-        "zk6126hg",
-        0.01,
-    )
-    return judge(figures)
+from test_campaign_mechanisms import _campaign_trip  # seed-12 trip, both runs, judged
 
 
 @pytest.mark.parametrize("index", [30, 295, 352])
 def test_no_engine_stalls_at_a_crawl_handover(index: int) -> None:
     """Hops with dips to 3-8 km/h on +4.5-6.8 %, heavy buses: no unintended stall."""
-    verdict = _campaign_trip(index)
+    verdict, _ = _campaign_trip(index)
     assert verdict.values["unintended_stalls"] == 0
 
 
 def test_a_creep_drained_on_a_hill_keeps_its_distance() -> None:
     """0187: a creep on +6.7 % drains the accumulator at 2.9 km/h; the P/M drives on while
     the engine is started (1.12 % short of the conventional bus at f02a23e)."""
-    verdict = _campaign_trip(187)
+    verdict, _ = _campaign_trip(187)
     assert verdict.values["distance_dev_pct"] <= 1.0

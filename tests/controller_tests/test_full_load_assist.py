@@ -7,6 +7,7 @@ to the tick, and the supervisor taking the assisted configuration and handing it
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import pytest
 
@@ -58,6 +59,20 @@ def _d(f: SensorFrame, c: CompiledCalibration = CAL) -> Derived:
     d = Derived()
     d.update(f, c)
     return d
+
+
+def _lug_edge(
+    c: CompiledCalibration, at: Callable[[float], SensorFrame], lo: float, hi: float
+) -> tuple[float, float]:
+    """Bisect the engine speed where the frame ``at(w)`` stops being lug-limited: (last
+    lug-limited, first not), to the float step."""
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if c.lug_limited(mid, _d(at(mid)).carrier_demand_nm):
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
 
 
 def _shortfall(f: SensorFrame) -> float:
@@ -169,12 +184,7 @@ def test_begin_edges() -> None:
     lo, hi = c.stall_radps * 1.1, c.launch_radps
     assert c.lug_limited(lo, _d(at(lo)).carrier_demand_nm)
     assert not c.lug_limited(hi, _d(at(hi)).carrier_demand_nm)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if c.lug_limited(mid, _d(at(mid)).carrier_demand_nm):
-            lo = mid
-        else:
-            hi = mid
+    lo, hi = _lug_edge(c, at, lo, hi)
     assert 0.8 * c.launch_radps < hi < 0.95 * c.launch_radps
     up, down = at(hi * (1.0 + 1e-9)), at(lo * (1.0 - 1e-9))
     assert full_load_assist_wanted(up, c, _d(up), False)
@@ -304,12 +314,7 @@ def test_the_bridge_keeps_c2_while_the_locked_engine_is_lugged_and_hands_it_to_t
         )  # fmt: skip
 
     lo, hi = c.stall_radps * 1.1, c.launch_radps
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if c.lug_limited(mid, _d(at(mid)).carrier_demand_nm):
-            lo = mid
-        else:
-            hi = mid
+    lo, hi = _lug_edge(c, at, lo, hi)
     assert hi < c.launch_radps
     for w in (1.1 * c.stall_radps, lo * (1.0 - 1e-9)):
         f = at(w)
