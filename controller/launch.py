@@ -161,13 +161,20 @@ def pm_bridge_launch(
     # engine runs, both drive through C0 until it locks (filling in only what the engine
     # lacks of its launch torque was tried: 0352 2.9 % short against 1.5 %; a smaller share
     # until the coupler breaks away above the gearbox input: 0172 1.45 -> 1.60 %)
-    share = 0.9 if we >= c.launch_radps else 0.6
+    share = 0.9 if running or we >= c.launch_radps else 0.6
     avail = engine_nm + share * pm_nm
     cap_nm = demand_nm if demand_nm < avail else avail
     cap = clamp(cap_nm / c.c0_capacity_nm, 0.02, 1.0)
     cap_nm = cap * c.c0_capacity_nm
     spin = c.hd_inertia_kgm2 * c.engine_bw * (c.launch_radps - we)
     if not running:
+        if f.c0_locked:
+            # C0 still locked from hydraulic drive: commanded to its slip capacity its pressure
+            # falls at the fill rate only toward that capacity, just below where it breaks
+            # away, and the unfuelled engine turns at the gearbox input for about 0.5 s
+            # (campaign trips 0063, 0093, 0352). Let go to the launch floor until it slips,
+            # the slip capacity from then on; the P/M drives through it meanwhile.
+            return 0.02, None, cap_nm + load + spin
         return cap, None, cap_nm + load + spin
     pm_part = cap_nm - engine_nm
     pm_part = 0.0 if pm_part < 0.0 else pm_part
