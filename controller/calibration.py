@@ -227,6 +227,19 @@ class Pedals(_Section):
             "torque that holds the design grade: 8 % at a 20 t crush load is 7.8 kN m)"
         ),
     )
+    launch_gain_min_mps2: float = Field(
+        0.1,
+        ge=0,
+        le=5,
+        allow_inf_nan=False,
+        json_schema_extra={"unit": "m/s^2"},
+        description=(
+            "A hydraulic launch below the stop speed gaining at least this (the filtered "
+            "acceleration estimate) goes on in hydraulic drive to the stop speed, where engine "
+            "drive's crawl bridge keeps the P/M driving while the engine starts, rather than "
+            "ending into a standstill restart (guards.crawl_handover_due)"
+        ),
+    )
     launch_hold_timeout_s: float = Field(
         3.0,
         ge=0,

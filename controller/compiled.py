@@ -179,6 +179,7 @@ def _pedal_fields(cal: Calibration, dt: float) -> dict[str, Any]:
         stop_mps=p.stop_speed_kmh * KMH,
         hold_nm=p.standstill_hold_torque_nm,
         launch_hold_nm=p.launch_hold_torque_nm,
+        launch_gain_min_mps2=p.launch_gain_min_mps2,
         launch_hold_ticks=_ticks(p.launch_hold_timeout_s, dt),
         pm_speed_axis_mps=tuple(x * KMH for x in cal.pedal_map.speed_axis_kmh),
         pm_pedal_axis=tuple(cal.pedal_map.pedal_axis),
@@ -385,6 +386,7 @@ class CompiledCalibration:
     stop_mps: float
     hold_nm: float
     launch_hold_nm: float
+    launch_gain_min_mps2: float
     launch_hold_ticks: int
     # tables
     pm_speed_axis_mps: tuple[float, ...]

@@ -371,6 +371,18 @@ def hydraulic_drive_should_end(f: SensorFrame, c: CompiledCalibration, t: Timers
     return carrier_nm > c.hd_max_torque_fraction * c.pm_max_ring_nm(f.accumulator_pressure_pa)
 
 
+def crawl_handover_due(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
+    """Hydraulic drive may end into engine drive at a crawl, unless a launch below the stop
+    speed still gains launch_gain_min_mps2 or more (the filtered acceleration estimate).
+    Engine drive there finds the engine off below the stop speed (engine_stalled) and goes to
+    standstill, where the bus rolls back to rest and the P/M cranks the engine before the
+    engine launches; from the stop speed up engine drive's crawl bridge keeps the P/M driving
+    while the engine starts. A hydraulic launch at 178 bar on +7.6 % with 3.5 t of passengers
+    handed over at 0.99 km/h as the pedal rose, rolled back to rest, and the engine launched
+    1.1 s later (campaign trip-12-0222, 2.1 % short of the conventional bus)."""
+    return not (f.vehicle_speed_mps < c.stop_mps and t.vehicle_accel_mps2 >= c.launch_gain_min_mps2)
+
+
 def engine_outpowers_pm(f: SensorFrame, c: CompiledCalibration, t: Timers) -> bool:
     """A launch (the gearbox input below the engine's launch speed) in which the engine would
     give more through a slipping C0 at the launch speed than the P/M at this pressure, by

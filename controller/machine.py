@@ -283,7 +283,12 @@ TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "hydraulic_drive_ends_at_crawl",
         "source": M.HYDRAULIC_DRIVE,
         "dest": M.ENGINE_DRIVE,
-        "conditions": [g.dwell_elapsed, g.hydraulic_drive_should_end, g.dynamic_start_out_of_reach],
+        "conditions": [
+            g.dwell_elapsed,
+            g.hydraulic_drive_should_end,
+            g.dynamic_start_out_of_reach,
+            g.crawl_handover_due,
+        ],
     },
     {
         # the P/M can no longer pump to raise the engine with C1 open (accumulator full):
