@@ -293,7 +293,7 @@ def test_acceptance_on_reference_cycle(name: str) -> None:
 @pytest.mark.shared
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4 open: Manhattan regen recovery is 52.1 % (issue 11 losses; issue 12 and 13 "
+    reason="issue 4 open: Manhattan regen recovery is 53.0 % (issue 11 losses; issue 12 and 13 "
     "rules, 2026-12-17), the target is 60 %, about the plant's hindsight per-event ceiling for "
     "this braking (benchmarks/regen_ceiling.py)",
 )
