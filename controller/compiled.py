@@ -494,6 +494,20 @@ class CompiledCalibration:
             return self.gear_ratios[gear - 1] * self.final_drive
         return 0.0
 
+    def upshift_mps(self, gear: int, pedal: float) -> float:
+        """The schedule's speed for the upshift out of ``gear`` (1 .. n_gears - 1) at this
+        accelerator pedal (clamped to 0 .. 1), m/s."""
+        p = 0.0 if pedal < 0.0 else (1.0 if pedal > 1.0 else pedal)
+        lo, hi = self.up_mps[gear - 1]
+        return lo + (hi - lo) * p
+
+    def downshift_mps(self, gear: int, pedal: float) -> float:
+        """The schedule's speed for the downshift out of ``gear`` (2 .. n_gears) at this
+        accelerator pedal (clamped to 0 .. 1), m/s."""
+        p = 0.0 if pedal < 0.0 else (1.0 if pedal > 1.0 else pedal)
+        lo, hi = self.down_mps[gear - 2]
+        return lo + (hi - lo) * p
+
     def drag_nm_at(self, speed_radps: float) -> float:
         """Estimated motoring drag magnitude at that speed (breakaway when stopped)."""
         if speed_radps < 1.0:

@@ -89,12 +89,12 @@ class GearSelector:
                 if lower_pm < pm_limit:
                     new = g - 1
         else:
-            p = 0.0 if accel_pedal < 0.0 else (1.0 if accel_pedal > 1.0 else accel_pedal)
             rev_limit = REV_LIMIT_FRACTION * c.engine_max_radps
-            if g < n:
-                lo, hi = c.up_mps[g - 1]
-                if speed_mps > lo + (hi - lo) * p or wheel_radps * c.overall_ratio(g) > rev_limit:
-                    new = g + 1
+            if g < n and (
+                speed_mps > c.upshift_mps(g, accel_pedal)
+                or wheel_radps * c.overall_ratio(g) > rev_limit
+            ):
+                new = g + 1
             # downshift straight to the lowest gear the schedule wants at this speed and pedal
             # (skip shifts): each shift is a torque interruption (0.4 s in neutral, and in the
             # P/M modes the P/M unloaded first). Braking ends in a high gear (regeneration
@@ -127,13 +127,11 @@ class GearSelector:
         """The lowest gear at or below g whose downshift lines this speed and pedal are under
         (never into a gear turning the gearbox input above the rev limit)."""
         c = self._cal
-        p = 0.0 if accel_pedal < 0.0 else (1.0 if accel_pedal > 1.0 else accel_pedal)
         rev_limit = REV_LIMIT_FRACTION * c.engine_max_radps
         new = g
         while new > 1:
-            lo, hi = c.down_mps[new - 2]
             if not (
-                speed_mps < lo + (hi - lo) * p
+                speed_mps < c.downshift_mps(new, accel_pedal)
                 and wheel_radps * c.overall_ratio(new - 1) <= rev_limit
             ):
                 break

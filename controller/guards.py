@@ -613,15 +613,11 @@ def _hybrid_shift_room_mps(f: SensorFrame, c: CompiledCalibration, v: float) -> 
     at this pedal (m/s; the smaller of the distances to the upshift and the downshift speed; a
     large number where the gear has no such line)."""
     g = f.gear
-    p = f.accel_pedal
-    p = 0.0 if p < 0.0 else (1.0 if p > 1.0 else p)
     room = 1.0e9
     if 1 <= g < c.n_gears:
-        lo, hi = c.up_mps[g - 1]
-        room = lo + (hi - lo) * p - v
+        room = c.upshift_mps(g, f.accel_pedal) - v
     if g >= 2:
-        lo, hi = c.down_mps[g - 2]
-        below = v - (lo + (hi - lo) * p)
+        below = v - c.downshift_mps(g, f.accel_pedal)
         if below < room:
             room = below
     return room
